@@ -1,0 +1,19 @@
+#!/usr/bin/env bash
+# Installs the system packages wmra needs on Debian (idempotent, quiet).
+#   clang + libclang-dev: the opencv crate generates its bindings with clang.
+#   libopencv-dev + pkg-config: OpenCV itself (SIFT, CamShift) and its discovery.
+#   mesa-vulkan-drivers, libegl1, libegl-mesa0, libgl1-mesa-dri: CPU rendering for wgpu
+#   (lavapipe through Vulkan, llvmpipe through GL) on machines without a GPU.
+set -euo pipefail
+PKGS=(clang libclang-dev libopencv-dev pkg-config mesa-vulkan-drivers libegl1 libegl-mesa0 libgl1-mesa-dri)
+missing=()
+for p in "${PKGS[@]}"; do
+  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+done
+if [ "${#missing[@]}" -gt 0 ]; then
+  SUDO=""
+  [ "$(id -u)" -eq 0 ] || SUDO="sudo"
+  export DEBIAN_FRONTEND=noninteractive
+  $SUDO apt-get update -qq
+  $SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
+fi

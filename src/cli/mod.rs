@@ -1,0 +1,87 @@
+//! The `wmra` command line.
+
+mod check;
+mod kinematics;
+mod list;
+
+use std::path::PathBuf;
+
+use clap::{Parser, Subcommand};
+
+use crate::model::{default_sensors_path, default_urdf_path, ModelError, RobotModel};
+
+/// Errors the command line reports before exiting with status 1.
+#[derive(Debug, thiserror::Error)]
+pub enum CliError {
+    /// The robot description did not load.
+    #[error(transparent)]
+    Model(#[from] ModelError),
+    /// A command-line value was malformed.
+    #[error("{flag}: {problem}")]
+    Usage {
+        /// The flag at fault, e.g. `--joints-deg`.
+        flag: String,
+        /// What is wrong, with the value.
+        problem: String,
+    },
+}
+
+/// Digital twin of the USF 9-DoF wheelchair-mounted robotic arm.
+#[derive(Debug, Parser)]
+#[command(name = "wmra", version, about)]
+pub struct Cli {
+    /// The command to run.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// Where the robot description comes from.
+#[derive(Debug, Clone, clap::Args)]
+pub struct ModelArgs {
+    /// URDF of the robot [default: the bundled urdf/wmra.urdf].
+    #[arg(long, global = true)]
+    pub urdf: Option<PathBuf>,
+    /// Sensor parameters [default: sensors.toml beside the URDF].
+    #[arg(long, global = true)]
+    pub sensors: Option<PathBuf>,
+}
+
+impl ModelArgs {
+    /// Loads and validates the robot model these arguments name.
+    pub fn load(&self) -> Result<RobotModel, ModelError> {
+        let urdf = self.urdf.clone().unwrap_or_else(default_urdf_path);
+        let sensors = self
+            .sensors
+            .clone()
+            .unwrap_or_else(|| default_sensors_path(&urdf));
+        RobotModel::load(&urdf, &sensors)
+    }
+}
+
+/// The subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Validate the URDF and sensors.toml and print the joints and sensors.
+    Check {
+        /// Robot description.
+        #[command(flatten)]
+        model: ModelArgs,
+    },
+    /// Forward kinematics, Jacobian and weighted least-norm solutions of the arm and chair.
+    Kinematics {
+        /// Robot description.
+        #[command(flatten)]
+        model: ModelArgs,
+        /// What to compute.
+        #[command(subcommand)]
+        query: kinematics::Query,
+    },
+}
+
+/// Runs a parsed command line, writing its output to stdout.
+pub fn run(cli: Cli) -> Result<(), CliError> {
+    match cli.command {
+        Command::Check { model } => check::run(&model.load()?),
+        Command::Kinematics { model, query } => kinematics::run(&model.load()?, &query),
+    }
+}

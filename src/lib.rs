@@ -1,0 +1,10 @@
+//! `wmra`: a digital twin of the USF 9-DoF wheelchair-mounted robotic arm.
+//!
+//! One controller stack drives either the simulator or the real chair. This crate holds the
+//! robot model ([`model`]), the kinematics and redundancy resolution of thesis chapter 2
+//! ([`kinematics`]) and the command-line interface ([`cli`]).
+//! Units are SI (m, rad, s, V); frames follow ROS REP-103.
+
+pub mod cli;
+pub mod kinematics;
+pub mod model;
