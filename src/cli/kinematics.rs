@@ -135,7 +135,7 @@ fn joints(text: &str) -> Result<[f64; ARM_DOF], CliError> {
 
 fn user_weights(text: &str) -> Result<UserWeights, CliError> {
     let w = parse_list::<9>("--weights", text)?;
-    if let Some(bad) = w.iter().find(|v| !(**v > 0.0)) {
+    if let Some(bad) = w.iter().find(|v| v.is_nan() || **v <= 0.0) {
         return Err(CliError::Usage {
             flag: "--weights".into(),
             problem: format!("weights must be positive (or inf to lock), got {bad}"),

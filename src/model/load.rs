@@ -166,13 +166,15 @@ fn convert_joint(file: &Path, j: &urdf_rs::Joint) -> Result<JointSpec, ModelErro
         urdf_rs::JointType::Continuous => JointKind::Continuous,
         urdf_rs::JointType::Prismatic => JointKind::Prismatic,
         urdf_rs::JointType::Fixed => JointKind::Fixed,
-        ref other => return Err(ModelError::invalid(
-            file,
-            element,
-            format!(
+        ref other => {
+            return Err(ModelError::invalid(
+                file,
+                element,
+                format!(
                 "joint type {other:?} is not supported (revolute, continuous, prismatic, fixed)"
             ),
-        )),
+            ))
+        }
     };
     let finite3 = |what: &str, v: &[f64; 3]| -> Result<Vector3<f64>, ModelError> {
         if v.iter().all(|x| x.is_finite()) {

@@ -229,7 +229,7 @@ fn validate_ir_model(file: &Path, element: &str, m: &IrModelSpec) -> Result<(), 
     }
     for (i, pair) in m.curve_m_v.windows(2).enumerate() {
         let ([d0, _], [d1, v1]) = (pair[0], pair[1]);
-        if !(d1 > d0) || !v1.is_finite() || v1 < 0.0 {
+        if d1.is_nan() || d1 <= d0 || !v1.is_finite() || v1 < 0.0 {
             return Err(ModelError::invalid(
                 file,
                 format!("{element}.curve_m_v[{}]", i + 1),

@@ -1,0 +1,138 @@
+//! The command-line forms other tools rely on.
+
+use std::process::Command;
+
+fn wmra(args: &[&str]) -> (i32, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_wmra"))
+        .args(args)
+        .output()
+        .expect("binary runs");
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+#[test]
+fn check_prints_the_joint_table() {
+    let (code, out, _) = wmra(&["check"]);
+    assert_eq!(code, 0);
+    for name in [
+        "arm_joint_1",
+        "arm_joint_7",
+        "wheel_left_joint",
+        "gripper_right_joint",
+        "ir_front_left",
+        "camera_optical",
+    ] {
+        assert!(out.contains(name), "{name} missing from:\n{out}");
+    }
+}
+
+#[test]
+fn check_on_a_bad_urdf_exits_1_naming_the_file() {
+    let dir = std::env::temp_dir().join(format!("wmra-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let bad = dir.join("bad.urdf");
+    std::fs::write(&bad, "<robot name=\"r\"><link name=\"base_link\"/></robot>").unwrap();
+    std::fs::write(dir.join("sensors.toml"), "").unwrap();
+    let (code, _, err) = wmra(&["check", "--urdf", bad.to_str().unwrap()]);
+    assert_eq!(code, 1);
+    assert!(
+        err.contains("bad.urdf") && err.contains("joint arm_joint_1"),
+        "{err}"
+    );
+}
+
+#[test]
+fn fk_json_has_the_documented_shape() {
+    let (code, out, err) = wmra(&[
+        "kinematics",
+        "fk",
+        "--joints-deg",
+        "90,90,0,90,90,90,0",
+        "--json",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    let p: Vec<f64> = serde_json::from_value(v["position_m"].clone()).unwrap();
+    let r: Vec<Vec<f64>> = serde_json::from_value(v["rotation"].clone()).unwrap();
+    assert!(
+        (p[0] - 0.527).abs() < 1e-9 && (p[1] + 0.273).abs() < 1e-9 && (p[2] - 0.502).abs() < 1e-9
+    );
+    assert_eq!((r.len(), r[0].len()), (3, 3));
+    assert!((r[0][2] - 1.0).abs() < 1e-9, "approach along +x: {r:?}");
+}
+
+#[test]
+fn jacobian_json_is_6_by_7() {
+    let (code, out, _) = wmra(&[
+        "kinematics",
+        "jacobian",
+        "--joints-deg",
+        "10,20,30,40,50,60,70",
+        "--json",
+    ]);
+    assert_eq!(code, 0);
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    let j: Vec<Vec<f64>> = serde_json::from_value(v["jacobian"].clone()).unwrap();
+    assert_eq!(j.len(), 6);
+    assert!(j.iter().all(|row| row.len() == 7));
+}
+
+#[test]
+fn wln_json_locks_infinite_weights() {
+    let (code, out, err) = wmra(&[
+        "kinematics",
+        "wln",
+        "--joints-deg",
+        "90,90,0,90,90,60,0",
+        "--twist",
+        "0.1,0,-0.05,0,0,0",
+        "--weights",
+        "1,1,1,1,1,1,1,inf,inf",
+        "--json",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    let rates: Vec<f64> = serde_json::from_value(v["rates"].clone()).unwrap();
+    assert_eq!(rates.len(), 9);
+    assert_eq!((rates[7], rates[8]), (0.0, 0.0));
+    assert!(v["manipulability"].as_f64().unwrap() > 0.0);
+}
+
+#[test]
+fn malformed_flags_are_named() {
+    let (code, _, err) = wmra(&["kinematics", "fk", "--joints-deg", "1,2,3"]);
+    assert_eq!(code, 1);
+    assert!(
+        err.contains("--joints-deg") && err.contains("expected 7"),
+        "{err}"
+    );
+    let (code, _, err) = wmra(&[
+        "kinematics",
+        "wln",
+        "--joints-deg",
+        "0,0,0,0,0,0,0",
+        "--twist",
+        "0,0,0,0,0,x",
+    ]);
+    assert_eq!(code, 1);
+    assert!(err.contains("--twist") && err.contains("`x`"), "{err}");
+    let (code, _, err) = wmra(&[
+        "kinematics",
+        "wln",
+        "--joints-deg",
+        "0,0,0,0,0,0,0",
+        "--twist",
+        "0,0,0,0,0,0",
+        "--weights",
+        "1,1,1,1,1,1,1,0,1",
+    ]);
+    assert_eq!(code, 1);
+    assert!(
+        err.contains("--weights") && err.contains("positive"),
+        "{err}"
+    );
+}
