@@ -5,6 +5,7 @@
 //! ([`kinematics`]) and the command-line interface ([`cli`]).
 //! Units are SI (m, rad, s, V); frames follow ROS REP-103.
 
+pub mod backend;
 pub mod cli;
 pub mod kinematics;
 pub mod model;

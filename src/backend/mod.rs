@@ -1,0 +1,14 @@
+//! Backends: what the controller drives. `Backend` is implemented by the simulator and the
+//! hardware; a `Limiter` wraps either. Only what the real robot's devices report crosses it.
+
+mod error;
+pub mod ir_model;
+mod limiter;
+pub mod sim;
+mod traits;
+mod types;
+
+pub use error::BackendError;
+pub use limiter::{Limiter, LimiterConfig, LimiterReport};
+pub use traits::Backend;
+pub use types::{CameraFrame, Command, GripperCommand, Observation};
