@@ -136,3 +136,62 @@ fn malformed_flags_are_named() {
         "{err}"
     );
 }
+
+#[test]
+fn sim_json_has_the_documented_shape() {
+    let (code, out, err) = wmra(&[
+        "sim",
+        "--scene",
+        "scenes/kitchen.toml",
+        "--seconds",
+        "1",
+        "--chair",
+        "0.2,0",
+        "--json",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert!((v["t"].as_f64().unwrap() - 1.0).abs() < 1e-9);
+    let pose: Vec<f64> = serde_json::from_value(v["chair_pose"].clone()).unwrap();
+    assert_eq!(pose.len(), 3);
+    assert!(pose[0] > 0.1 && pose[0] < 0.25, "drove to {pose:?}");
+    let joints: Vec<f64> = serde_json::from_value(v["joints"].clone()).unwrap();
+    assert_eq!(joints.len(), 7);
+    for name in [
+        "ir_left",
+        "ir_front_left",
+        "ir_front_right",
+        "ir_right",
+        "ir_gripper",
+    ] {
+        assert!(
+            v["ir_volts"][name].as_f64().is_some(),
+            "{name} missing: {out}"
+        );
+    }
+}
+
+#[test]
+fn sim_on_a_bad_scene_exits_1_naming_the_file_and_field() {
+    let dir = std::env::temp_dir().join(format!("wmra-cli-scene-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let bad = dir.join("bad.toml");
+    let text = r#"
+name = "x"
+seed = 1
+goal_object = "nothing"
+[[objects]]
+id = "cup"
+shape = { kind = "cylinder", radius_m = 0.04, height_m = 0.1 }
+mass_kg = 0.25
+texture = { pattern = 3 }
+position_m = [2.0, 0.0, 0.0]
+"#;
+    std::fs::write(&bad, text).unwrap();
+    let (code, _, err) = wmra(&["sim", "--scene", bad.to_str().unwrap(), "--seconds", "1"]);
+    assert_eq!(code, 1);
+    assert!(
+        err.contains("bad.toml") && err.contains("goal_object") && err.contains("nothing"),
+        "{err}"
+    );
+}

@@ -107,7 +107,10 @@ fn a_nan_is_rejected_and_the_robot_stopped() {
     c.chair_v_m_s = 0.3;
     c.arm_rates_rad_s[3] = f64::NAN;
     let err = l.write(&c).unwrap_err();
-    assert!(matches!(&err, BackendError::NonFinite { field, .. } if field == "arm_rates_rad_s[3]"), "{err}");
+    assert!(
+        matches!(&err, BackendError::NonFinite { field, .. } if field == "arm_rates_rad_s[3]"),
+        "{err}"
+    );
     assert_eq!(*l.inner().written.last().unwrap(), Command::stop());
 }
 

@@ -182,11 +182,11 @@
       <inertia ixx="0.000333333" ixy="0" ixz="0" iyy="0.000266667" iyz="0" izz="0.000173333"/>
     </inertial>
   </link>
-  <!-- front_left caster swivel -->
+  <!-- front_left caster swivel: the caster tyre clears the floor by 5 mm when the chair is level, so the drive wheels carry the chair (as a mid-wheel-drive suspension does) and it rocks onto one caster pair -->
   <joint name="caster_front_left_swivel_joint" type="continuous">
     <parent link="base_link"/>
     <child link="caster_front_left_fork"/>
-    <origin xyz="0.38 0.22 -0.03" rpy="0 0 0"/>
+    <origin xyz="0.38 0.22 -0.025" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
     <dynamics damping="0.1" friction="0"/>
   </joint>
@@ -220,11 +220,11 @@
       <inertia ixx="0.000333333" ixy="0" ixz="0" iyy="0.000266667" iyz="0" izz="0.000173333"/>
     </inertial>
   </link>
-  <!-- front_right caster swivel -->
+  <!-- front_right caster swivel: the caster tyre clears the floor by 5 mm when the chair is level, so the drive wheels carry the chair (as a mid-wheel-drive suspension does) and it rocks onto one caster pair -->
   <joint name="caster_front_right_swivel_joint" type="continuous">
     <parent link="base_link"/>
     <child link="caster_front_right_fork"/>
-    <origin xyz="0.38 -0.22 -0.03" rpy="0 0 0"/>
+    <origin xyz="0.38 -0.22 -0.025" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
     <dynamics damping="0.1" friction="0"/>
   </joint>
@@ -258,11 +258,11 @@
       <inertia ixx="0.000333333" ixy="0" ixz="0" iyy="0.000266667" iyz="0" izz="0.000173333"/>
     </inertial>
   </link>
-  <!-- rear_left caster swivel -->
+  <!-- rear_left caster swivel: the caster tyre clears the floor by 5 mm when the chair is level, so the drive wheels carry the chair (as a mid-wheel-drive suspension does) and it rocks onto one caster pair -->
   <joint name="caster_rear_left_swivel_joint" type="continuous">
     <parent link="base_link"/>
     <child link="caster_rear_left_fork"/>
-    <origin xyz="-0.38 0.22 -0.03" rpy="0 0 0"/>
+    <origin xyz="-0.38 0.22 -0.025" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
     <dynamics damping="0.1" friction="0"/>
   </joint>
@@ -296,11 +296,11 @@
       <inertia ixx="0.000333333" ixy="0" ixz="0" iyy="0.000266667" iyz="0" izz="0.000173333"/>
     </inertial>
   </link>
-  <!-- rear_right caster swivel -->
+  <!-- rear_right caster swivel: the caster tyre clears the floor by 5 mm when the chair is level, so the drive wheels carry the chair (as a mid-wheel-drive suspension does) and it rocks onto one caster pair -->
   <joint name="caster_rear_right_swivel_joint" type="continuous">
     <parent link="base_link"/>
     <child link="caster_rear_right_fork"/>
-    <origin xyz="-0.38 -0.22 -0.03" rpy="0 0 0"/>
+    <origin xyz="-0.38 -0.22 -0.025" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
     <dynamics damping="0.1" friction="0"/>
   </joint>

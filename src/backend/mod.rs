@@ -3,6 +3,7 @@
 
 mod error;
 pub mod ir_model;
+pub mod joystick;
 mod limiter;
 pub mod sim;
 mod traits;

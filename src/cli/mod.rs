@@ -3,6 +3,7 @@
 mod check;
 mod kinematics;
 mod list;
+mod sim;
 
 use std::path::PathBuf;
 
@@ -16,6 +17,12 @@ pub enum CliError {
     /// The robot description did not load.
     #[error(transparent)]
     Model(#[from] ModelError),
+    /// A scenario file did not load.
+    #[error(transparent)]
+    Scenario(#[from] crate::backend::sim::scene::ScenarioError),
+    /// The backend faulted (the robot was stopped).
+    #[error(transparent)]
+    Backend(#[from] crate::backend::BackendError),
     /// A command-line value was malformed.
     #[error("{flag}: {problem}")]
     Usage {
@@ -76,6 +83,15 @@ pub enum Command {
         #[command(subcommand)]
         query: kinematics::Query,
     },
+    /// Drive the simulator open-loop for a while and print the final observation.
+    Sim {
+        /// Robot description.
+        #[command(flatten)]
+        model: ModelArgs,
+        /// What to run.
+        #[command(flatten)]
+        args: sim::SimArgs,
+    },
 }
 
 /// Runs a parsed command line, writing its output to stdout.
@@ -83,5 +99,6 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
     match cli.command {
         Command::Check { model } => check::run(&model.load()?),
         Command::Kinematics { model, query } => kinematics::run(&model.load()?, &query),
+        Command::Sim { model, args } => sim::run(model.load()?, &args),
     }
 }

@@ -1,0 +1,247 @@
+//! The simulator backend: determinism, the chair's drive, arm rate tracking, a friction grasp,
+//! and the IR sensors against the Sharp curve.
+
+use std::path::Path;
+
+use nalgebra::{Isometry3, Point3, Vector3};
+use wmra::backend::ir_model::IrSensorModel;
+use wmra::backend::sim::scene::Scenario;
+use wmra::backend::sim::SimBackend;
+use wmra::backend::{Backend, Command, GripperCommand, Observation};
+use wmra::kinematics::{solve_wln, SrParams, Twist, UserWeights};
+use wmra::model::RobotModel;
+
+/// An empty 12 x 12 m floor with one small box far away (a scenario needs a goal), plus `extra`.
+fn scene(extra: &str) -> Scenario {
+    let text = format!(
+        r#"
+name = "fixture"
+seed = 7
+goal_object = "far_box"
+[[objects]]
+id = "far_box"
+shape = {{ kind = "box", size_m = [0.06, 0.06, 0.06] }}
+mass_kg = 0.2
+texture = {{ pattern = 1 }}
+position_m = [-4.0, 4.0, 0.0]
+{extra}
+"#
+    );
+    Scenario::from_toml_str(Path::new("fixture.toml"), &text).expect("fixture scenario is valid")
+}
+
+fn backend(s: &Scenario) -> SimBackend {
+    SimBackend::new(RobotModel::load_default().unwrap(), s).unwrap()
+}
+
+/// Runs `ticks` control periods of `command`, returning every observation.
+fn run(b: &mut SimBackend, command: &Command, ticks: usize) -> Vec<Observation> {
+    (0..ticks)
+        .map(|_| {
+            b.write(command).unwrap();
+            b.read().unwrap()
+        })
+        .collect()
+}
+
+fn chair(v: f64, omega: f64) -> Command {
+    Command {
+        chair_v_m_s: v,
+        chair_omega_rad_s: omega,
+        ..Command::stop()
+    }
+}
+
+fn wrap(a: f64) -> f64 {
+    (a + std::f64::consts::PI).rem_euclid(2.0 * std::f64::consts::PI) - std::f64::consts::PI
+}
+
+#[test]
+fn same_scenario_and_commands_give_bit_identical_observations() {
+    let s = scene("");
+    let trace = || {
+        let mut b = backend(&s);
+        let mut out = run(&mut b, &chair(0.3, 0.2), 30);
+        let mut arm = Command::stop();
+        arm.arm_rates_rad_s = [0.1, -0.05, 0.05, 0.1, 0.0, -0.1, 0.2];
+        arm.gripper = GripperCommand::Close;
+        out.extend(run(&mut b, &arm, 30));
+        (out, b.world().chair_pose())
+    };
+    let (a, pa) = trace();
+    let (b, pb) = trace();
+    assert_eq!(a, b);
+    assert_eq!(pa.map(f64::to_bits), pb.map(f64::to_bits));
+}
+
+#[test]
+fn driving_one_metre_straight_ends_within_2_cm_and_1_degree() {
+    let s = scene("");
+    let mut b = backend(&s);
+    run(&mut b, &Command::stop(), 10); // settle on the floor
+    let [x0, y0, th0] = b.world().chair_pose();
+    run(&mut b, &chair(0.25, 0.0), 80); // 4 s at 0.25 m/s
+    run(&mut b, &Command::stop(), 20);
+    let [x, y, th] = b.world().chair_pose();
+    let dist = ((x - x0).powi(2) + (y - y0).powi(2)).sqrt();
+    assert!((dist - 1.0).abs() < 0.02, "drove {dist} m");
+    assert!(
+        wrap(th - th0).abs() < 1f64.to_radians(),
+        "heading drifted {} deg",
+        wrap(th - th0).to_degrees()
+    );
+}
+
+#[test]
+fn turning_90_degrees_in_place_is_within_2_degrees() {
+    let s = scene("");
+    let mut b = backend(&s);
+    run(&mut b, &Command::stop(), 10);
+    let [x0, y0, th0] = b.world().chair_pose();
+    let omega = std::f64::consts::FRAC_PI_2 / 3.0;
+    run(&mut b, &chair(0.0, omega), 60); // 3 s
+    run(&mut b, &Command::stop(), 20);
+    let [x, y, th] = b.world().chair_pose();
+    let turned = wrap(th - th0).to_degrees();
+    assert!((turned - 90.0).abs() < 2.0, "turned {turned} deg");
+    let moved = ((x - x0).powi(2) + (y - y0).powi(2)).sqrt();
+    assert!(moved < 0.05, "the axle midpoint wandered {moved} m");
+}
+
+#[test]
+fn a_commanded_arm_rate_is_tracked_within_5_percent() {
+    let s = scene("");
+    let mut b = backend(&s);
+    run(&mut b, &Command::stop(), 10);
+    for joint in [0usize, 1, 3, 6] {
+        let mut c = Command::stop();
+        let rate = if joint == 1 { -0.2 } else { 0.2 };
+        c.arm_rates_rad_s[joint] = rate;
+        let obs = run(&mut b, &c, 40); // 2 s
+        let (a, z) = (&obs[19], &obs[39]);
+        let measured = (z.arm_q_rad[joint] - a.arm_q_rad[joint]) / (z.t_s - a.t_s);
+        assert!(
+            (measured - rate).abs() < 0.05 * rate.abs(),
+            "joint {}: {measured} rad/s for {rate}",
+            joint + 1
+        );
+        run(&mut b, &Command::stop(), 5);
+    }
+}
+
+/// World pose of the point midway between the open paddles after the robot settles at the
+/// start, and the approach yaw: read from a first, empty world (the same seed settles the same).
+fn grasp_point(m: &RobotModel) -> (Point3<f64>, f64) {
+    let mut b = backend(&scene(""));
+    run(&mut b, &Command::stop(), 10);
+    let tool = b.world().frame_pose(m, "tool").unwrap();
+    let approach = tool.rotation * Vector3::z();
+    // Paddles span 0.1 m back from the tool point: grip 4.5 cm behind it.
+    let p = Point3::from(tool.translation.vector - approach * 0.045);
+    (p, approach.y.atan2(approach.x))
+}
+
+#[test]
+fn grasp_and_lift_a_6_cm_box_by_10_cm_without_dropping_it() {
+    let m = RobotModel::load_default().unwrap();
+    let (p, yaw) = grasp_point(&m);
+    let top = p.z - 0.03;
+    let extra = format!(
+        r#"
+[[obstacles]]
+id = "pedestal"
+center_m = [{x}, {y}, {hz}]
+size_m = [0.05, 0.05, {h}]
+[[objects]]
+id = "box"
+shape = {{ kind = "box", size_m = [0.06, 0.06, 0.06] }}
+mass_kg = 0.2
+friction = 0.9
+texture = {{ pattern = 2 }}
+position_m = [{x}, {y}, {top}]
+yaw_rad = {yaw}
+"#,
+        x = p.x,
+        y = p.y,
+        hz = top / 2.0,
+        h = top,
+    );
+    let s = scene(&extra);
+    let mut b = backend(&s);
+    run(&mut b, &Command::stop(), 10);
+    let z0 = b.world().object_pose("box").unwrap().translation.z;
+    let close = Command {
+        gripper: GripperCommand::Close,
+        ..Command::stop()
+    };
+    let obs = run(&mut b, &close, 30);
+    let opening = obs.last().unwrap().gripper_opening_m;
+    assert!(
+        (opening - 0.06).abs() < 0.006,
+        "paddles stopped at {opening} m on a 6 cm box"
+    );
+    // Lift 10 cm with the arm alone, resolved-rate through the WLN solver.
+    let arm_only = UserWeights {
+        chair_linear: f64::INFINITY,
+        chair_angular: f64::INFINITY,
+        ..UserWeights::default()
+    };
+    let mut q = obs.last().unwrap().arm_q_rad;
+    for _ in 0..50 {
+        let sol = solve_wln(
+            &m,
+            &q,
+            &Twist::new(0.0, 0.0, 0.05, 0.0, 0.0, 0.0),
+            &arm_only,
+            &SrParams::default(),
+        );
+        let mut c = close;
+        c.arm_rates_rad_s = std::array::from_fn(|i| sol.rates[i]);
+        b.write(&c).unwrap();
+        q = b.read().unwrap().arm_q_rad;
+    }
+    run(&mut b, &close, 20); // hold for 1 s
+    let lifted = b.world().object_pose("box").unwrap().translation.z - z0;
+    assert!(lifted > 0.09, "the box rose only {lifted} m");
+}
+
+#[test]
+fn ir_volts_at_known_distances_match_the_sharp_curve_within_the_noise() {
+    let m = RobotModel::load_default().unwrap();
+    let sensor = m.sensors.ir_sensor("ir_front_left").unwrap();
+    let index = m
+        .sensors
+        .ir
+        .iter()
+        .position(|s| s.link == "ir_front_left")
+        .unwrap();
+    let model = IrSensorModel::new(&sensor.model);
+    let mount = m.mount("ir_front_left").unwrap();
+    let chair = Isometry3::translation(0.0, 0.0, m.chair.wheel_radius_m);
+    let pose = chair * mount.offset;
+    let beam = pose.rotation * Vector3::x();
+    let yaw = beam.y.atan2(beam.x);
+    for d in [0.1, 0.2, 0.3, 0.5, 0.8] {
+        // A wall square to the beam, its face d ahead of the sensor.
+        let c = pose.translation.vector + beam * (d + 0.05);
+        let extra = format!(
+            "[[walls]]\nid = \"target\"\ncenter_m = [{}, {}, 0.3]\nsize_m = [0.1, 0.2, 0.6]\nyaw_rad = {yaw}\n",
+            c.x, c.y
+        );
+        let mut b = backend(&scene(&extra));
+        run(&mut b, &Command::stop(), 4);
+        let readings: Vec<f64> = run(&mut b, &Command::stop(), 40)
+            .iter()
+            .map(|o| o.ir_volts[index])
+            .collect();
+        let mean = readings.iter().sum::<f64>() / readings.len() as f64;
+        let expected = model.volts(Some(d));
+        // 40 ticks hold ~52 readings of sigma 15 mV; allow 4 sigma of the mean plus 1 cm of settle.
+        let slope = (model.volts(Some(d - 0.01)) - model.volts(Some(d + 0.01))).abs() / 2.0;
+        let tol = 4.0 * 0.015 / (readings.len() as f64).sqrt() + slope;
+        assert!(
+            (mean - expected).abs() < tol,
+            "at {d} m read {mean} V, curve {expected} V (tol {tol})"
+        );
+    }
+}
