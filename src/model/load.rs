@@ -39,9 +39,12 @@ impl<'a> Tree<'a> {
     }
 
     /// Walks up through fixed joints from `link`: the first moving ancestor and the pose in it.
-    fn rigid_mount(&self, link: &str) -> (&'a str, Isometry3<f64>) {
+    fn rigid_mount<'b>(&self, link: &'b str) -> (&'b str, Isometry3<f64>)
+    where
+        'a: 'b,
+    {
         let mut offset = Isometry3::identity();
-        let mut current: &str = link;
+        let mut current: &'b str = link;
         while let Some(&j) = self.by_child.get(current) {
             let joint = &self.joints[j];
             if joint.kind != JointKind::Fixed {
@@ -50,12 +53,7 @@ impl<'a> Tree<'a> {
             offset = joint.origin * offset;
             current = joint.parent.as_str();
         }
-        let body = self
-            .by_child
-            .get(current)
-            .map(|&j| self.joints[j].child.as_str())
-            .unwrap_or(ROOT);
-        (body, offset)
+        (current, offset)
     }
 }
 
@@ -131,18 +129,17 @@ pub(super) fn build(
     let (wheel_joints, chair) = chair_geometry(&tree, &urdf, arm_base_in_chair.translation.vector)?;
     let gripper = gripper(&tree)?;
     let sensors = SensorSet::parse(sensors_path, sensors_text, &link_names)?;
-    let mut mounts = Vec::new();
-    let frame_links = std::iter::once(TOOL)
-        .chain(sensors.cameras.iter().map(|c| c.link.as_str()))
-        .chain(sensors.ir.iter().map(|s| s.link.as_str()));
-    for link in frame_links {
-        let (body, offset) = tree.rigid_mount(link);
-        mounts.push(FrameMount {
-            link: link.to_string(),
-            body: body.to_string(),
-            offset,
-        });
-    }
+    let mounts = link_names
+        .iter()
+        .map(|link| {
+            let (body, offset) = tree.rigid_mount(link);
+            FrameMount {
+                link: link.to_string(),
+                body: body.to_string(),
+                offset,
+            }
+        })
+        .collect();
     let root_link = ROOT.to_string();
     Ok(RobotModel {
         urdf_path: urdf_path.to_path_buf(),

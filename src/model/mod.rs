@@ -101,7 +101,7 @@ pub struct RobotModel {
     pub gripper: GripperSpec,
     /// Sensors, validated against the URDF links.
     pub sensors: SensorSet,
-    /// Mounts of the sensor frames and the tool, keyed by link name order of `sensors`.
+    /// Where every link sits on the nearest moving link (itself for a moving link), in URDF order.
     pub mounts: Vec<FrameMount>,
 }
 
@@ -137,7 +137,7 @@ impl RobotModel {
         load::build(urdf_path, urdf_text, sensors_path, sensors_text)
     }
 
-    /// The mount of a named frame (sensor link or `tool`).
+    /// The mount of a named link: the moving link it is rigidly attached to, and its pose there.
     pub fn mount(&self, link: &str) -> Option<&FrameMount> {
         self.mounts.iter().find(|m| m.link == link)
     }
