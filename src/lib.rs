@@ -7,5 +7,6 @@
 
 pub mod backend;
 pub mod cli;
+pub mod control;
 pub mod kinematics;
 pub mod model;

@@ -1,0 +1,155 @@
+//! The approach phase (thesis chapter 3): 2-D visual servoing on the tracked centroid, resolved
+//! over all 9 DoF by the weighted least-norm solver with the weights of eq. 3.1-3.4, steered
+//! around obstacles by the potential field of eq. 3.5.
+
+use nalgebra::{Isometry3, Vector2, Vector3};
+
+use super::potential_field::{steer, zone_repulsions, FieldParams, RangeReading, Steering};
+use super::weights::{
+    arm_weight, chair_rotation_weight, chair_translation_weight, image_error_x, ApproachGains,
+};
+use crate::kinematics::{
+    arm_frames, chair_columns, solve_wln, tool_pose, SrParams, Twist, UserWeights,
+};
+use crate::model::{CameraIntrinsics, RobotModel, ARM_DOF};
+
+/// Tuning of the approach.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ApproachParams {
+    /// Camera-to-goal distance at which the grasp phase takes over (m).
+    pub grasp_distance_m: f64,
+    /// Largest forward speed of the tool (m/s).
+    pub max_speed_m_s: f64,
+    /// Forward speed per metre of remaining distance (1/s).
+    pub k_distance: f64,
+    /// Turn rate per radian of heading error (1/s).
+    pub k_heading: f64,
+    /// Vertical speed per unit of normalized vertical image error and metre of distance (1/s).
+    pub k_vertical: f64,
+    /// The weights' gains (eq. 3.1-3.4).
+    pub gains: ApproachGains,
+    /// The repulsive field.
+    pub field: FieldParams,
+}
+
+impl Default for ApproachParams {
+    fn default() -> Self {
+        ApproachParams {
+            grasp_distance_m: 0.45,
+            max_speed_m_s: 0.3,
+            k_distance: 0.4,
+            k_heading: 0.8,
+            k_vertical: 0.5,
+            gains: ApproachGains::default(),
+            field: FieldParams::default(),
+        }
+    }
+}
+
+/// What the approach needs each cycle.
+#[derive(Debug, Clone, Copy)]
+pub struct ApproachInput<'a> {
+    /// Arm joint angles (rad).
+    pub q: &'a [f64; ARM_DOF],
+    /// Tracked centroid in the frame (px).
+    pub centroid_px: [f64; 2],
+    /// Intrinsics of the frame the centroid was found in.
+    pub intrinsics: &'a CameraIntrinsics,
+    /// Estimated camera-to-goal distance (m).
+    pub distance_m: f64,
+    /// The distance when the approach began (m): z_i of eq. 3.1.
+    pub initial_distance_m: f64,
+    /// Platform IR readings (headings in base_link).
+    pub platform: &'a [RangeReading],
+}
+
+/// The approach's decision for one cycle, with what the thesis logged.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ApproachOutput {
+    /// 7 arm joint rates (rad/s), chair v (m/s), chair omega (rad/s).
+    pub rates: [f64; 9],
+    /// The weights `[w_x, w_phi, w_arm]` (eq. 3.1, 3.3, 3.4).
+    pub weights: [f64; 3],
+    /// The commanded tool twist in the arm-base frame.
+    pub twist: Twist,
+    /// The potential field's decision.
+    pub steering: Steering,
+}
+
+/// Pose of the camera's optical frame in the arm-base frame at `q`.
+pub fn camera_in_arm_base(model: &RobotModel, q: &[f64; ARM_DOF]) -> Option<Isometry3<f64>> {
+    let mount = model.mount("camera_optical")?;
+    let frames = arm_frames(&model.arm, q);
+    let last = frames.links[ARM_DOF - 1];
+    (mount.body == model.arm.joints[ARM_DOF - 1].child).then(|| last * mount.offset)
+}
+
+fn frames_tool(model: &RobotModel, q: &[f64; ARM_DOF]) -> Vector3<f64> {
+    tool_pose(&model.arm, q).translation.vector
+}
+
+/// One approach cycle; `None` if the model has no eye-in-hand camera on the last arm link.
+pub fn approach_step(
+    model: &RobotModel,
+    input: &ApproachInput,
+    p: &ApproachParams,
+) -> Option<ApproachOutput> {
+    let cam = camera_in_arm_base(model, input.q)?;
+    let k = input.intrinsics;
+    let [u, v] = input.centroid_px;
+    let ray = cam.rotation * Vector3::new((u - k.cx_px) / k.fx_px, (v - k.cy_px) / k.fy_px, 1.0);
+    let goal_heading = ray.y.atan2(ray.x);
+    let e_x_max = f64::from(k.width_px) / 2.0;
+    let repulsions = zone_repulsions(input.platform, &p.field);
+    let steering = steer(
+        goal_heading,
+        &repulsions,
+        k.fx_px,
+        e_x_max,
+        p.gains.lambda_phi,
+        &p.field,
+    );
+    let (heading, clearance) = match steering {
+        Steering::Heading {
+            heading_rad,
+            clearance,
+        } => (heading_rad, clearance),
+        Steering::Blocked => (0.0, 0.0),
+    };
+    let z = input.distance_m;
+    let speed = (p.k_distance * (z - p.grasp_distance_m)).clamp(0.0, p.max_speed_m_s) * clearance;
+    let vertical = -p.k_vertical * (v - k.cy_px) / k.fy_px * z;
+    let turn = if matches!(steering, Steering::Blocked) {
+        0.0
+    } else {
+        p.k_heading * heading
+    };
+    // The task twist is what driving at `speed` while turning at `turn` would give the tool
+    // (eq. 2.1, 2.4-2.6), plus the vertical centring only the arm can do: far away the cheap chair
+    // delivers it, near the goal the arm takes over as its weights fall (eq. 3.1, 3.4).
+    let tool = frames_tool(model, input.q);
+    let chair = chair_columns(&model.chair, tool.x, tool.y, 0.0)
+        * Vector2::new(speed * heading.cos(), turn);
+    let twist = chair + Twist::new(0.0, 0.0, vertical, 0.0, 0.0, 0.0);
+    // The image error the chosen heading leaves (eq. 3.2), for w_phi (eq. 3.3 / 3.5).
+    let e_x = if heading == goal_heading {
+        image_error_x(u, k.cx_px)
+    } else {
+        (heading - goal_heading) * k.fx_px
+    };
+    let w_x = chair_translation_weight(input.initial_distance_m, z, p.gains.lambda_x);
+    let w_phi = chair_rotation_weight(e_x_max, e_x, p.gains.lambda_phi);
+    let w_arm = arm_weight(z, p.gains.lambda_arm);
+    let user = UserWeights {
+        arm: [w_arm; ARM_DOF],
+        chair_linear: w_x,
+        chair_angular: w_phi,
+    };
+    let sol = solve_wln(model, input.q, &twist, &user, &SrParams::default());
+    Some(ApproachOutput {
+        rates: std::array::from_fn(|i| sol.rates[i]),
+        weights: [w_x, w_phi, w_arm],
+        twist,
+        steering,
+    })
+}

@@ -1,0 +1,85 @@
+//! The camera-to-goal distance estimate. The thesis's failures came mostly from the gripper IR
+//! sensor's poor distance estimate; here the IR reading is fused with a second, visual cue so that
+//! a fold-back or noisy reading does not end the trial.
+
+use crate::backend::ir_model::{thesis_approach_distance_m, IrSensorModel};
+
+/// How the distance is estimated.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum DistanceMode {
+    /// The thesis: the gripper IR sensor alone, `Z = 0.5 / V` (Appendix A).
+    IrOnly,
+    /// The IR reading through the Sharp curve, cross-checked against and fused with the visual cue.
+    Fused,
+}
+
+/// Relative disagreement beyond which the IR reading is taken to be wrong (fold-back, noise,
+/// or a beam that hit something else).
+const MAX_DISAGREEMENT: f64 = 0.35;
+/// Weight of the IR reading when both cues agree (it is the more precise one in its range).
+const IR_WEIGHT: f64 = 0.6;
+/// Low-pass factor applied to successive estimates (0 = frozen, 1 = no filtering).
+const SMOOTHING: f64 = 0.5;
+
+/// Running distance estimate (m).
+#[derive(Debug, Clone)]
+pub struct DistanceEstimator {
+    mode: DistanceMode,
+    ir: IrSensorModel,
+    estimate_m: Option<f64>,
+}
+
+impl DistanceEstimator {
+    /// A new estimator using the gripper sensor's model.
+    pub fn new(mode: DistanceMode, ir: IrSensorModel) -> Self {
+        DistanceEstimator {
+            mode,
+            ir,
+            estimate_m: None,
+        }
+    }
+
+    /// The current estimate (m), if any cue has arrived.
+    pub fn estimate_m(&self) -> Option<f64> {
+        self.estimate_m
+    }
+
+    /// Forgets the estimate (after a re-selection).
+    pub fn reset(&mut self) {
+        self.estimate_m = None;
+    }
+
+    /// Updates with the gripper IR output (V) and an optional visual distance (m, from the
+    /// goal's apparent size), returning the new estimate.
+    pub fn update(&mut self, ir_volts: f64, visual_m: Option<f64>) -> Option<f64> {
+        let raw = match self.mode {
+            DistanceMode::IrOnly => thesis_approach_distance_m(ir_volts),
+            DistanceMode::Fused => fuse(self.ir.distance_m(ir_volts), visual_m),
+        };
+        self.estimate_m = match (self.estimate_m, raw) {
+            (Some(old), Some(new)) => Some(old + SMOOTHING * (new - old)),
+            (None, new) => new,
+            (old, None) => old,
+        };
+        self.estimate_m
+    }
+}
+
+/// Fuses an IR distance with a visual one: agreeing cues are averaged (IR weighted higher), a
+/// disagreeing IR reading is dropped for the visual one, a missing cue leaves the other.
+pub fn fuse(ir_m: Option<f64>, visual_m: Option<f64>) -> Option<f64> {
+    match (ir_m, visual_m) {
+        (Some(ir), Some(vis)) if (ir - vis).abs() <= MAX_DISAGREEMENT * vis => {
+            Some(IR_WEIGHT * ir + (1.0 - IR_WEIGHT) * vis)
+        }
+        (_, Some(vis)) => Some(vis),
+        (ir, None) => ir,
+    }
+}
+
+/// Pinhole distance from apparent size: an object `width_m` wide that spans `width_px` pixels at
+/// focal length `fx_px` is `fx W / w` away (m).
+pub fn distance_from_size(fx_px: f64, width_m: f64, width_px: f64) -> Option<f64> {
+    (width_px > 1.0 && width_m > 0.0).then(|| fx_px * width_m / width_px)
+}

@@ -1,0 +1,10 @@
+//! The controller: approach (thesis ch. 3), potential fields, grasp by IBVS (ch. 4), delivery,
+//! and the task machine that sequences them. It reads observations and writes commands; it never
+//! knows which backend it drives.
+
+pub mod approach;
+pub mod cartesian;
+pub mod distance;
+pub mod operator;
+pub mod potential_field;
+pub mod weights;
