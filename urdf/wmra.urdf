@@ -645,7 +645,7 @@
     <limit lower="0" upper="0.045" effort="20" velocity="0.05"/>
     <dynamics damping="0.1" friction="0"/>
   </joint>
-  <!-- Logitech C910 eye-in-hand camera, REP-103 body frame (x forward) -->
+  <!-- Logitech C910 eye-in-hand camera on top of the wrist, 0.27 m behind the tool point, REP-103 body frame (x forward): at the grasp pose the object sits low in its view, above the paddles -->
   <link name="camera_link">
     <visual name="c910">
       <origin xyz="0 0 0" rpy="0 0 0"/>
@@ -656,7 +656,7 @@
   <joint name="camera_joint" type="fixed">
     <parent link="arm_link_7"/>
     <child link="camera_link"/>
-    <origin xyz="0 -0.075 0.17" rpy="0 -1.5707963267948966 1.5707963267948966"/>
+    <origin xyz="0 -0.085 0.03" rpy="0 -1.5707963267948966 1.5707963267948966"/>
   </joint>
   <!-- optical frame: z forward, x right, y down -->
   <link name="camera_optical">
@@ -677,6 +677,6 @@
   <joint name="ir_gripper_joint" type="fixed">
     <parent link="arm_link_7"/>
     <child link="ir_gripper"/>
-    <origin xyz="0 -0.045 0.17" rpy="0 -1.5707963267948966 1.5707963267948966"/>
+    <origin xyz="0 -0.05 0.03" rpy="0 -1.5707963267948966 1.5707963267948966"/>
   </joint>
 </robot>
