@@ -10,3 +10,5 @@ pub mod cli;
 pub mod control;
 pub mod kinematics;
 pub mod model;
+pub mod trial;
+pub mod vision;

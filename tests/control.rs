@@ -88,11 +88,13 @@ fn every_zone_blocked_stops_for_teleoperation() {
 }
 
 #[test]
-fn fusion_drops_a_fold_back_reading_and_blends_agreeing_ones() {
+fn fusion_drops_a_fold_back_reading_trusts_a_nearer_one_and_blends_agreeing_ones() {
     // A 4 cm fold-back reads like ~14 cm; the visual cue says 0.05 m.
     assert_eq!(fuse(Some(0.14), Some(0.05)), Some(0.05));
     let blended = fuse(Some(0.52), Some(0.50)).unwrap();
     assert!(blended > 0.50 && blended < 0.52);
+    // An IR reading nearer than the coarse visual cue is believed.
+    assert_eq!(fuse(Some(0.5), Some(1.6)), Some(0.5));
     assert_eq!(fuse(None, Some(0.4)), Some(0.4));
     assert_eq!(fuse(Some(0.4), None), Some(0.4));
     assert_eq!(distance_from_size(600.0, 0.19, 114.0), Some(1.0));
@@ -133,7 +135,7 @@ fn far_away_the_chair_does_the_driving_and_near_the_arm_does_more() {
         "chair share far {}",
         chair_share(&far.rates)
     );
-    let near = run(0.6);
+    let near = run(0.35);
     let arm_near: f64 = near.rates[..7].iter().map(|r| r.abs()).sum();
     assert!(
         arm_near > 2.0 * arm_far,

@@ -4,6 +4,7 @@ mod check;
 mod kinematics;
 mod list;
 mod sim;
+mod trial;
 
 use std::path::PathBuf;
 
@@ -92,6 +93,15 @@ pub enum Command {
         #[command(flatten)]
         args: sim::SimArgs,
     },
+    /// Run one automated go-to-and-pick-up trial in the simulator.
+    Trial {
+        /// Robot description.
+        #[command(flatten)]
+        model: ModelArgs,
+        /// The trial.
+        #[command(flatten)]
+        args: trial::TrialArgs,
+    },
 }
 
 /// Runs a parsed command line, writing its output to stdout.
@@ -100,5 +110,6 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
         Command::Check { model } => check::run(&model.load()?),
         Command::Kinematics { model, query } => kinematics::run(&model.load()?, &query),
         Command::Sim { model, args } => sim::run(model.load()?, &args),
+        Command::Trial { model, args } => trial::run(model.load()?, &args),
     }
 }

@@ -35,7 +35,7 @@ pub struct ApproachParams {
 impl Default for ApproachParams {
     fn default() -> Self {
         ApproachParams {
-            grasp_distance_m: 0.45,
+            grasp_distance_m: 0.30,
             max_speed_m_s: 0.3,
             k_distance: 0.4,
             k_heading: 0.8,
@@ -84,6 +84,12 @@ pub fn camera_in_arm_base(model: &RobotModel, q: &[f64; ARM_DOF]) -> Option<Isom
     (mount.body == model.arm.joints[ARM_DOF - 1].child).then(|| last * mount.offset)
 }
 
+/// An angle wrapped into (-pi, pi] (rad).
+fn wrap_angle(a: f64) -> f64 {
+    let two_pi = 2.0 * std::f64::consts::PI;
+    a - two_pi * ((a + std::f64::consts::PI) / two_pi).floor()
+}
+
 fn frames_tool(model: &RobotModel, q: &[f64; ARM_DOF]) -> Vector3<f64> {
     tool_pose(&model.arm, q).translation.vector
 }
@@ -99,6 +105,8 @@ pub fn approach_step(
     let [u, v] = input.centroid_px;
     let ray = cam.rotation * Vector3::new((u - k.cx_px) / k.fx_px, (v - k.cy_px) / k.fy_px, 1.0);
     let goal_heading = ray.y.atan2(ray.x);
+    let axis = cam.rotation * Vector3::z();
+    let camera_heading = axis.y.atan2(axis.x);
     let e_x_max = f64::from(k.width_px) / 2.0;
     let repulsions = zone_repulsions(input.platform, &p.field);
     let steering = steer(
@@ -119,10 +127,11 @@ pub fn approach_step(
     let z = input.distance_m;
     let speed = (p.k_distance * (z - p.grasp_distance_m)).clamp(0.0, p.max_speed_m_s) * clearance;
     let vertical = -p.k_vertical * (v - k.cy_px) / k.fy_px * z;
+    // Turn the camera toward the chosen heading (the chair's turn turns the tool with it).
     let turn = if matches!(steering, Steering::Blocked) {
         0.0
     } else {
-        p.k_heading * heading
+        p.k_heading * wrap_angle(heading - camera_heading)
     };
     // The task twist is what driving at `speed` while turning at `turn` would give the tool
     // (eq. 2.1, 2.4-2.6), plus the vertical centring only the arm can do: far away the cheap chair
@@ -135,7 +144,7 @@ pub fn approach_step(
     let e_x = if heading == goal_heading {
         image_error_x(u, k.cx_px)
     } else {
-        (heading - goal_heading) * k.fx_px
+        wrap_angle(heading - camera_heading) * k.fx_px
     };
     let w_x = chair_translation_weight(input.initial_distance_m, z, p.gains.lambda_x);
     let w_phi = chair_rotation_weight(e_x_max, e_x, p.gains.lambda_phi);

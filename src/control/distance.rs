@@ -66,13 +66,18 @@ impl DistanceEstimator {
     }
 }
 
-/// Fuses an IR distance with a visual one: agreeing cues are averaged (IR weighted higher), a
-/// disagreeing IR reading is dropped for the visual one, a missing cue leaves the other.
+/// Fuses an IR distance with a visual one. Agreeing cues are averaged (IR weighted higher).
+/// The Sharp sensor's failures all read too far: a fold-back below ~7 cm reads like 10-20 cm,
+/// and a beam that misses the goal reads the background or nothing. So an IR reading well
+/// beyond the visual one is dropped for it, while one nearer than the visual cue is trusted
+/// (something really is there; the apparent-size cue is the coarse one). A missing cue leaves
+/// the other.
 pub fn fuse(ir_m: Option<f64>, visual_m: Option<f64>) -> Option<f64> {
     match (ir_m, visual_m) {
         (Some(ir), Some(vis)) if (ir - vis).abs() <= MAX_DISAGREEMENT * vis => {
             Some(IR_WEIGHT * ir + (1.0 - IR_WEIGHT) * vis)
         }
+        (Some(ir), Some(vis)) if ir < vis => Some(ir),
         (_, Some(vis)) => Some(vis),
         (ir, None) => ir,
     }

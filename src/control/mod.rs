@@ -7,4 +7,5 @@ pub mod cartesian;
 pub mod distance;
 pub mod operator;
 pub mod potential_field;
+pub mod task;
 pub mod weights;

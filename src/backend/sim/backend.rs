@@ -1,5 +1,8 @@
 //! `SimBackend`: the simulator behind the `Backend` trait, reporting only what the real devices do.
 
+use std::path::Path;
+
+use super::camera::{CameraConfig, SimCamera};
 use super::scene::Scenario;
 use super::world::SimWorld;
 use crate::backend::{Backend, BackendError, Command, Observation};
@@ -9,13 +12,46 @@ use crate::model::RobotModel;
 pub struct SimBackend {
     model: RobotModel,
     world: SimWorld,
+    camera: Option<SimCamera>,
 }
 
 impl SimBackend {
     /// A simulator of `model` in `scenario`, at the scenario's start.
     pub fn new(model: RobotModel, scenario: &Scenario) -> Result<SimBackend, BackendError> {
         let world = SimWorld::new(&model, scenario)?;
-        Ok(SimBackend { model, world })
+        Ok(SimBackend {
+            model,
+            world,
+            camera: None,
+        })
+    }
+
+    /// A simulator with the eye-in-hand camera rendering at `camera`'s size and rate
+    /// (textures resolved against `base_dir`, the scenario file's directory).
+    pub fn with_camera(
+        model: RobotModel,
+        scenario: &Scenario,
+        base_dir: &Path,
+        camera: CameraConfig,
+    ) -> Result<SimBackend, BackendError> {
+        let world = SimWorld::new(&model, scenario)?;
+        let mut camera = SimCamera::new(&model, scenario, base_dir, camera)?;
+        camera.tick(&model, &world)?;
+        Ok(SimBackend {
+            model,
+            world,
+            camera: Some(camera),
+        })
+    }
+
+    /// Renders the world now from an optical-frame pose of the caller's choosing (world
+    /// frame), e.g. the grasp pose when enrolling a goal image; `None` without a camera.
+    pub fn render_at(
+        &mut self,
+        pose: &nalgebra::Isometry3<f64>,
+    ) -> Option<Result<crate::backend::CameraFrame, BackendError>> {
+        let camera = self.camera.as_mut()?;
+        Some(camera.render_at(&self.model, &self.world, pose))
     }
 
     /// The world, for ground truth in harnesses and tests (the controller never sees it).
@@ -36,11 +72,15 @@ impl Backend for SimBackend {
             wheel_angles_rad: self.world.wheel_angles(),
             gripper_opening_m: self.world.gripper_opening_m(),
             ir_volts: self.world.ir_volts(),
-            camera: None,
+            camera: self.camera.as_mut().and_then(SimCamera::take),
         })
     }
 
     fn write(&mut self, command: &Command) -> Result<(), BackendError> {
-        self.world.apply(&self.model, command)
+        self.world.apply(&self.model, command)?;
+        if let Some(camera) = self.camera.as_mut() {
+            camera.tick(&self.model, &self.world)?;
+        }
+        Ok(())
     }
 }

@@ -1,12 +1,15 @@
 //! The simulator backend: rapier physics from the URDF, scenes, simulated sensors.
 
 mod backend;
+mod camera;
 mod chair_drive;
 mod convert;
 pub mod ir;
+pub mod render;
 pub mod scene;
 mod world;
 
 pub use backend::SimBackend;
+pub use camera::{CameraConfig, SimCamera};
 pub use chair_drive::{ChairDrive, ChairDriveLimits};
 pub use world::{SimWorld, CONTROL_PERIOD_S, PHYSICS_DT_S, START_ARM_Q_DEG};

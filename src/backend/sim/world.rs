@@ -92,8 +92,12 @@ pub struct SimWorld {
     rng: ChaCha8Rng,
 }
 
-/// The arm pose the simulation starts in (deg): the ready pose with joint 6 inside its limit.
-pub const START_ARM_Q_DEG: [f64; ARM_DOF] = [90.0, 90.0, 0.0, 90.0, 90.0, 75.0, 0.0];
+/// The arm pose the simulation starts in (deg): the tool 0.5 m ahead of and 0.5 m above the arm
+/// base, on the chair's centre line, its approach axis level and straight ahead (camera looking
+/// forward, paddles horizontal). The thesis's ready pose [90, 90, 0, 90, 90, 90, 0] does this
+/// with joint 6 at 90 deg, outside the -79..79 deg limit; this pose was found from it by
+/// resolved-rate IK with the joint-limit weights.
+pub const START_ARM_Q_DEG: [f64; ARM_DOF] = [76.84, 89.07, 13.15, 100.01, 78.9, 75.27, -6.12];
 
 /// The tyre radius of a wheel link (drive wheel or caster wheel), from its cylinder collision.
 fn wheel_contacts(model: &RobotModel, link: &str) -> Option<f64> {

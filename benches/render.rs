@@ -1,0 +1,89 @@
+//! Camera cost: render + read-back of the eye-in-hand view at the scenario start, for each
+//! shipped scene at 640x480 and 320x240. Prints frames per second besides criterion's report.
+
+use std::hint::black_box;
+use std::path::Path;
+use std::time::Instant;
+
+use criterion::{criterion_group, criterion_main, Criterion};
+use wmra::backend::sim::render::{render_world, CameraView, RenderScene, Renderer};
+use wmra::backend::sim::scene::Scenario;
+use wmra::backend::sim::SimWorld;
+use wmra::model::RobotModel;
+
+const SCENES: [&str; 3] = ["kitchen", "obstacle", "shelf"];
+const SIZES: [(u32, u32); 2] = [(640, 480), (320, 240)];
+
+struct Setup {
+    model: RobotModel,
+    scenario: Scenario,
+    world: SimWorld,
+    scene: RenderScene,
+}
+
+fn setup(renderer: &Renderer, name: &str) -> Setup {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes");
+    let scenario = Scenario::load(&dir.join(format!("{name}.toml"))).expect("scene loads");
+    let model = RobotModel::load_default().expect("model loads");
+    let world = SimWorld::new(&model, &scenario).expect("world builds");
+    let scene = RenderScene::new(renderer, &model, &scenario, &dir).expect("render scene builds");
+    Setup {
+        model,
+        scenario,
+        world,
+        scene,
+    }
+}
+
+fn view(s: &Setup, (w, h): (u32, u32)) -> CameraView {
+    CameraView {
+        pose_in_world: s
+            .world
+            .frame_pose(&s.model, "camera_optical")
+            .expect("camera pose"),
+        intrinsics: s
+            .model
+            .sensors
+            .camera("camera_optical")
+            .expect("camera")
+            .intrinsics,
+        width_px: w,
+        height_px: h,
+    }
+}
+
+fn render(c: &mut Criterion) {
+    let mut renderer = Renderer::new().unwrap_or_else(|e| panic!("{e}"));
+    println!("render: adapter {}", renderer.adapter_info());
+    for name in SCENES {
+        let s = setup(&renderer, name);
+        for size in SIZES {
+            let v = view(&s, size);
+            let mut frame = || {
+                render_world(&mut renderer, &s.scene, &s.world, &s.model, &s.scenario, &v)
+                    .expect("renders")
+            };
+            frame();
+            let n = 30;
+            let start = Instant::now();
+            for _ in 0..n {
+                black_box(frame());
+            }
+            let fps = f64::from(n) / start.elapsed().as_secs_f64();
+            println!(
+                "render {name} {}x{}: {fps:.1} FPS (render + read-back)",
+                size.0, size.1
+            );
+            c.bench_function(&format!("render {name} {}x{}", size.0, size.1), |b| {
+                b.iter(|| black_box(frame()))
+            });
+        }
+    }
+}
+
+criterion_group! {
+    name = benches;
+    config = Criterion::default().sample_size(20);
+    targets = render
+}
+criterion_main!(benches);

@@ -1,0 +1,75 @@
+// The simulated camera: pinhole projection in the optical frame (z forward, x right, y down),
+// ambient + Lambert + Blinn-Phong lighting from up to 4 point lights, and the optical-frame
+// depth z (m) written to a second target. All lighting is computed in the optical frame.
+
+struct Frame {
+    // Optical frame -> clip space (see src/backend/sim/render/camera.rs).
+    proj: mat4x4<f32>,
+    // Light positions in the optical frame (m); w unused.
+    light_pos: array<vec4<f32>, 4>,
+    // Light colour x intensity x diffuse gain (linear RGB); w unused.
+    light_color: array<vec4<f32>, 4>,
+    // Ambient (linear RGB) and, in w, the number of lights.
+    ambient: vec4<f32>,
+};
+
+struct Draw {
+    // Mesh frame -> optical frame (a rigid transform).
+    model_view: mat4x4<f32>,
+    // Albedo (linear RGB), multiplied by the texture.
+    color: vec4<f32>,
+    // Texture-coordinate scale (x, y), specular strength, Blinn-Phong exponent.
+    params: vec4<f32>,
+};
+
+@group(0) @binding(0) var<uniform> frame: Frame;
+@group(1) @binding(0) var<uniform> draw: Draw;
+@group(1) @binding(1) var albedo_tex: texture_2d<f32>;
+@group(1) @binding(2) var albedo_sampler: sampler;
+
+struct VsOut {
+    @builtin(position) clip: vec4<f32>,
+    @location(0) p_cam: vec3<f32>,
+    @location(1) n_cam: vec3<f32>,
+    @location(2) uv: vec2<f32>,
+};
+
+@vertex
+fn vs_main(
+    @location(0) pos: vec3<f32>,
+    @location(1) normal: vec3<f32>,
+    @location(2) uv: vec2<f32>,
+) -> VsOut {
+    let p = draw.model_view * vec4<f32>(pos, 1.0);
+    var out: VsOut;
+    out.clip = frame.proj * p;
+    out.p_cam = p.xyz;
+    out.n_cam = (draw.model_view * vec4<f32>(normal, 0.0)).xyz;
+    out.uv = uv * draw.params.xy;
+    return out;
+}
+
+struct FsOut {
+    @location(0) color: vec4<f32>,
+    @location(1) depth: vec4<f32>,
+};
+
+@fragment
+fn fs_main(in: VsOut) -> FsOut {
+    let n = normalize(in.n_cam);
+    let v = normalize(-in.p_cam);
+    let albedo = draw.color.rgb * textureSample(albedo_tex, albedo_sampler, in.uv).rgb;
+    var lit = frame.ambient.rgb * albedo;
+    let count = u32(frame.ambient.w);
+    for (var i = 0u; i < count; i = i + 1u) {
+        let l = normalize(frame.light_pos[i].xyz - in.p_cam);
+        let diffuse = max(dot(n, l), 0.0);
+        let h = normalize(l + v);
+        let specular = select(0.0, pow(max(dot(n, h), 0.0), draw.params.w), diffuse > 0.0);
+        lit = lit + frame.light_color[i].rgb * (albedo * diffuse + vec3<f32>(draw.params.z * specular));
+    }
+    var out: FsOut;
+    out.color = vec4<f32>(clamp(lit, vec3<f32>(0.0), vec3<f32>(1.0)), 1.0);
+    out.depth = vec4<f32>(in.p_cam.z, 0.0, 0.0, 0.0);
+    return out;
+}

@@ -1,0 +1,526 @@
+//! The GPU: adapter choice, device, the one render pipeline, texture uploads and drawing.
+
+use std::future::Future;
+use std::pin::pin;
+use std::sync::Arc;
+use std::task::{Context, Poll, Waker};
+
+use image::RgbaImage;
+use nalgebra::{Isometry3, Point3};
+use wgpu::util::DeviceExt;
+
+use super::camera::{finite_pose, isometry_matrix, pixel_intrinsics, projection};
+use super::readback::Targets;
+use super::scene::{Anchor, RenderScene};
+use super::texture::mip_chain;
+use super::{CameraView, Light, RenderError, RenderedFrame};
+
+/// At most this many scenario lights are used (the first ones); the rest are ignored.
+pub const MAX_LIGHTS: usize = 4;
+/// Ambient light, the same on every surface (linear, fraction of the albedo).
+const AMBIENT: f32 = 0.15;
+/// Diffuse (Lambert) gain of a light of intensity 1.
+const DIFFUSE_GAIN: f64 = 0.55;
+
+/// Colour target format: sRGB-encoded bytes, the shader writes linear colour.
+pub(super) const COLOR_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8UnormSrgb;
+/// Target holding the optical-frame depth z (m) written by the fragment shader.
+pub(super) const DEPTH_OUT_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::R32Float;
+/// The depth buffer of the depth test.
+pub(super) const ZBUF_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
+/// Bytes of the per-frame uniform: projection, 4 light positions, 4 light colours, ambient.
+const FRAME_UNIFORM_BYTES: u64 = (16 + 4 * 4 + 4 * 4 + 4) * 4;
+/// Bytes of the per-draw uniform: model-view matrix, colour, parameters.
+pub(super) const DRAW_UNIFORM_BYTES: u64 = (16 + 4 + 4) * 4;
+
+/// The headless renderer: device, queue, pipeline, and the render targets of the last size.
+pub struct Renderer {
+    device: wgpu::Device,
+    queue: wgpu::Queue,
+    info: wgpu::AdapterInfo,
+    draw_layout: wgpu::BindGroupLayout,
+    pipeline: wgpu::RenderPipeline,
+    sampler: wgpu::Sampler,
+    frame_uniform: wgpu::Buffer,
+    frame_bind: wgpu::BindGroup,
+    targets: Option<Targets>,
+}
+
+impl std::fmt::Debug for Renderer {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Renderer")
+            .field("adapter", &self.adapter_info())
+            .finish_non_exhaustive()
+    }
+}
+
+impl Renderer {
+    /// Opens the best adapter: through Vulkan if it offers any (a discrete GPU before an
+    /// integrated one, before a CPU renderer such as lavapipe), else through GL (llvmpipe).
+    pub fn new() -> Result<Renderer, RenderError> {
+        // Vulkan first (a GPU's driver or lavapipe); GL (llvmpipe through EGL) only when
+        // Vulkan offers nothing, so EGL is not initialised needlessly.
+        let adapter = [wgpu::Backends::VULKAN, wgpu::Backends::GL]
+            .into_iter()
+            .find_map(|backends| {
+                let instance = wgpu::Instance::new(wgpu::InstanceDescriptor {
+                    backends,
+                    ..wgpu::InstanceDescriptor::new_without_display_handle()
+                });
+                block_on(instance.enumerate_adapters(backends))
+                    .into_iter()
+                    .min_by_key(|a| adapter_rank(&a.get_info()))
+            })
+            .ok_or(RenderError::NoAdapter)?;
+        let info = adapter.get_info();
+        let (device, queue) = block_on(adapter.request_device(&wgpu::DeviceDescriptor {
+            label: Some("wmra camera"),
+            required_limits: adapter.limits(),
+            ..Default::default()
+        }))
+        .map_err(|e| RenderError::Device {
+            adapter: describe(&info),
+            message: e.to_string(),
+        })?;
+        // Errors are caught by error scopes around every operation; log any that escape
+        // instead of wgpu's default of panicking.
+        device.on_uncaptured_error(Arc::new(|e| tracing::error!("wgpu: {e}")));
+        let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let built = build_pipeline(&device);
+        let frame_uniform = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("frame uniform"),
+            size: FRAME_UNIFORM_BYTES,
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let frame_bind = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("frame"),
+            layout: &built.frame_layout,
+            entries: &[wgpu::BindGroupEntry {
+                binding: 0,
+                resource: frame_uniform.as_entire_binding(),
+            }],
+        });
+        let sampler = device.create_sampler(&wgpu::SamplerDescriptor {
+            label: Some("repeat, trilinear"),
+            address_mode_u: wgpu::AddressMode::Repeat,
+            address_mode_v: wgpu::AddressMode::Repeat,
+            mag_filter: wgpu::FilterMode::Linear,
+            min_filter: wgpu::FilterMode::Linear,
+            mipmap_filter: wgpu::MipmapFilterMode::Linear,
+            ..Default::default()
+        });
+        check(scope, "building the render pipeline")?;
+        Ok(Renderer {
+            device,
+            queue,
+            info,
+            draw_layout: built.draw_layout,
+            pipeline: built.pipeline,
+            sampler,
+            frame_uniform,
+            frame_bind,
+            targets: None,
+        })
+    }
+
+    /// The adapter in use, e.g. `"llvmpipe (LLVM 15.0.6, 256 bits) / Mesa 22.3.6 / Vulkan"`.
+    pub fn adapter_info(&self) -> String {
+        describe(&self.info)
+    }
+
+    /// The device (for building scene resources).
+    pub(super) fn device(&self) -> &wgpu::Device {
+        &self.device
+    }
+
+    /// Uploads an sRGB image with its mipmaps; `owner` names it in errors.
+    pub(super) fn upload_texture(
+        &self,
+        owner: &str,
+        image: RgbaImage,
+    ) -> Result<wgpu::TextureView, RenderError> {
+        let (w, h) = image.dimensions();
+        let max_px = self.device.limits().max_texture_dimension_2d;
+        if w == 0 || h == 0 || w > max_px || h > max_px {
+            return Err(RenderError::TextureTooLarge {
+                owner: owner.to_string(),
+                width_px: w,
+                height_px: h,
+                max_px,
+            });
+        }
+        let levels = mip_chain(image);
+        let texture = self.device.create_texture(&wgpu::TextureDescriptor {
+            label: Some(owner),
+            size: wgpu::Extent3d {
+                width: w,
+                height: h,
+                depth_or_array_layers: 1,
+            },
+            mip_level_count: levels.len() as u32,
+            sample_count: 1,
+            dimension: wgpu::TextureDimension::D2,
+            format: wgpu::TextureFormat::Rgba8UnormSrgb,
+            usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
+            view_formats: &[],
+        });
+        for (level, img) in levels.iter().enumerate() {
+            let (lw, lh) = img.dimensions();
+            self.queue.write_texture(
+                wgpu::TexelCopyTextureInfo {
+                    texture: &texture,
+                    mip_level: level as u32,
+                    origin: wgpu::Origin3d::ZERO,
+                    aspect: wgpu::TextureAspect::All,
+                },
+                img.as_raw(),
+                wgpu::TexelCopyBufferLayout {
+                    offset: 0,
+                    bytes_per_row: Some(4 * lw),
+                    rows_per_image: Some(lh),
+                },
+                wgpu::Extent3d {
+                    width: lw,
+                    height: lh,
+                    depth_or_array_layers: 1,
+                },
+            );
+        }
+        Ok(texture.create_view(&wgpu::TextureViewDescriptor::default()))
+    }
+
+    /// A uniform buffer and bind group for one drawable showing `texture`.
+    pub(super) fn draw_binding(
+        &self,
+        label: &str,
+        texture: &wgpu::TextureView,
+    ) -> (wgpu::Buffer, wgpu::BindGroup) {
+        let uniform = self.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some(label),
+            size: DRAW_UNIFORM_BYTES,
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let bind = self.device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some(label),
+            layout: &self.draw_layout,
+            entries: &[
+                wgpu::BindGroupEntry {
+                    binding: 0,
+                    resource: uniform.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 1,
+                    resource: wgpu::BindingResource::TextureView(texture),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 2,
+                    resource: wgpu::BindingResource::Sampler(&self.sampler),
+                },
+            ],
+        });
+        (uniform, bind)
+    }
+
+    /// A vertex or index buffer holding `bytes`.
+    pub(super) fn buffer(
+        &self,
+        label: &str,
+        bytes: &[u8],
+        usage: wgpu::BufferUsages,
+    ) -> wgpu::Buffer {
+        self.device
+            .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some(label),
+                contents: bytes,
+                usage,
+            })
+    }
+
+    /// Renders `scene` from `view` and reads the colour and depth images back.
+    ///
+    /// `link_pose(name)` gives the world pose of a URDF link (`None`: not drawn);
+    /// `object_pose(id)` the world pose of a graspable object's centre (`None`: not drawn).
+    /// Static boxes and the floor are fixed in the world. The first [`MAX_LIGHTS`] of `lights`
+    /// (world frame) light the scene, plus a constant ambient term.
+    pub fn render(
+        &mut self,
+        scene: &RenderScene,
+        link_pose: &dyn Fn(&str) -> Option<Isometry3<f64>>,
+        object_pose: &dyn Fn(&str) -> Option<Isometry3<f64>>,
+        view: &CameraView,
+        lights: &[Light],
+    ) -> Result<RenderedFrame, RenderError> {
+        let (w, h) = (view.width_px, view.height_px);
+        let k = pixel_intrinsics(view, self.device.limits().max_texture_dimension_2d)?;
+        let world_to_cam = view.pose_in_world.inverse();
+        let frame = frame_uniform(&projection(&k, w, h), &world_to_cam, lights)?;
+
+        let mut visible = Vec::with_capacity(scene.drawables.len());
+        for d in &scene.drawables {
+            let pose = match &d.anchor {
+                Anchor::World(p) => Some(*p),
+                Anchor::Link { link, origin } => link_pose(link).map(|p| p * origin),
+                Anchor::Object(id) => object_pose(id),
+            };
+            let Some(pose) = pose else { continue };
+            if !finite_pose(&pose) {
+                return Err(RenderError::InvalidPose {
+                    what: d.name.clone(),
+                    pose: pose.to_string(),
+                });
+            }
+            let mut bytes = floats(&isometry_matrix(&(world_to_cam * pose)));
+            bytes.extend(floats(&d.color));
+            bytes.extend(floats(&d.params));
+            visible.push((d, bytes));
+        }
+
+        let scope = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let targets = match self.targets.take() {
+            Some(t) if t.size() == (w, h) => t,
+            _ => Targets::new(&self.device, w, h),
+        };
+        self.queue
+            .write_buffer(&self.frame_uniform, 0, &floats(&frame));
+        for (d, bytes) in &visible {
+            self.queue.write_buffer(&d.uniform, 0, bytes);
+        }
+        let mut encoder = self
+            .device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                label: Some("camera"),
+            });
+        {
+            let clear = |view| wgpu::RenderPassColorAttachment {
+                view,
+                depth_slice: None,
+                resolve_target: None,
+                ops: wgpu::Operations {
+                    load: wgpu::LoadOp::Clear(wgpu::Color::BLACK),
+                    store: wgpu::StoreOp::Store,
+                },
+            };
+            let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+                label: Some("camera"),
+                color_attachments: &[
+                    Some(clear(&targets.color_view)),
+                    Some(clear(&targets.depth_out_view)),
+                ],
+                depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+                    view: &targets.zbuf_view,
+                    depth_ops: Some(wgpu::Operations {
+                        load: wgpu::LoadOp::Clear(1.0),
+                        store: wgpu::StoreOp::Discard,
+                    }),
+                    stencil_ops: None,
+                }),
+                timestamp_writes: None,
+                occlusion_query_set: None,
+                multiview_mask: None,
+            });
+            pass.set_pipeline(&self.pipeline);
+            pass.set_bind_group(0, &self.frame_bind, &[]);
+            for (d, _) in &visible {
+                pass.set_bind_group(1, &d.bind, &[]);
+                pass.set_vertex_buffer(0, d.vertices.slice(..));
+                pass.set_index_buffer(d.indices.slice(..), wgpu::IndexFormat::Uint32);
+                pass.draw_indexed(0..d.index_count, 0, 0..1);
+            }
+        }
+        targets.copy_to_buffers(&mut encoder);
+        self.queue.submit([encoder.finish()]);
+        let frame = check(scope, "drawing").and_then(|()| targets.read(&self.device));
+        self.targets = Some(targets);
+        frame
+    }
+}
+
+/// The per-frame uniform: projection, lights in the optical frame, ambient and light count.
+fn frame_uniform(
+    proj: &[f32; 16],
+    world_to_cam: &Isometry3<f64>,
+    lights: &[Light],
+) -> Result<Vec<f32>, RenderError> {
+    let used = &lights[..lights.len().min(MAX_LIGHTS)];
+    let mut positions = [0.0f32; 4 * MAX_LIGHTS];
+    let mut colours = [0.0f32; 4 * MAX_LIGHTS];
+    for (i, l) in used.iter().enumerate() {
+        let ok = l.position_m.iter().chain(&l.color).all(|v| v.is_finite())
+            && l.intensity.is_finite()
+            && l.intensity >= 0.0;
+        if !ok {
+            return Err(RenderError::InvalidLight(format!(
+                "light {i}: position {:?} intensity {} colour {:?} must be finite, intensity >= 0",
+                l.position_m, l.intensity, l.color
+            )));
+        }
+        let p = world_to_cam * Point3::from(l.position_m);
+        positions[4 * i..4 * i + 3].copy_from_slice(&[p.x as f32, p.y as f32, p.z as f32]);
+        for c in 0..3 {
+            colours[4 * i + c] = (l.color[c] * l.intensity * DIFFUSE_GAIN) as f32;
+        }
+    }
+    let mut out = proj.to_vec();
+    out.extend(positions);
+    out.extend(colours);
+    out.extend([AMBIENT, AMBIENT, AMBIENT, used.len() as f32]);
+    Ok(out)
+}
+
+/// The pipeline and its bind group layouts.
+struct Built {
+    frame_layout: wgpu::BindGroupLayout,
+    draw_layout: wgpu::BindGroupLayout,
+    pipeline: wgpu::RenderPipeline,
+}
+
+fn build_pipeline(device: &wgpu::Device) -> Built {
+    let shader = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+        label: Some("camera.wgsl"),
+        source: wgpu::ShaderSource::Wgsl(include_str!("../../../../shaders/camera.wgsl").into()),
+    });
+    let uniform = |binding, bytes| wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility: wgpu::ShaderStages::VERTEX_FRAGMENT,
+        ty: wgpu::BindingType::Buffer {
+            ty: wgpu::BufferBindingType::Uniform,
+            has_dynamic_offset: false,
+            min_binding_size: wgpu::BufferSize::new(bytes),
+        },
+        count: None,
+    };
+    let frame_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+        label: Some("frame"),
+        entries: &[uniform(0, FRAME_UNIFORM_BYTES)],
+    });
+    let draw_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+        label: Some("draw"),
+        entries: &[
+            uniform(0, DRAW_UNIFORM_BYTES),
+            wgpu::BindGroupLayoutEntry {
+                binding: 1,
+                visibility: wgpu::ShaderStages::FRAGMENT,
+                ty: wgpu::BindingType::Texture {
+                    sample_type: wgpu::TextureSampleType::Float { filterable: true },
+                    view_dimension: wgpu::TextureViewDimension::D2,
+                    multisampled: false,
+                },
+                count: None,
+            },
+            wgpu::BindGroupLayoutEntry {
+                binding: 2,
+                visibility: wgpu::ShaderStages::FRAGMENT,
+                ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
+                count: None,
+            },
+        ],
+    });
+    let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+        label: Some("camera"),
+        bind_group_layouts: &[Some(&frame_layout), Some(&draw_layout)],
+        immediate_size: 0,
+    });
+    let attributes = wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3, 2 => Float32x2];
+    let pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+        label: Some("camera"),
+        layout: Some(&layout),
+        vertex: wgpu::VertexState {
+            module: &shader,
+            entry_point: Some("vs_main"),
+            compilation_options: Default::default(),
+            buffers: &[Some(wgpu::VertexBufferLayout {
+                array_stride: super::mesh::VERTEX_BYTES,
+                step_mode: wgpu::VertexStepMode::Vertex,
+                attributes: &attributes,
+            })],
+        },
+        primitive: wgpu::PrimitiveState {
+            topology: wgpu::PrimitiveTopology::TriangleList,
+            front_face: wgpu::FrontFace::Ccw,
+            cull_mode: Some(wgpu::Face::Back),
+            ..Default::default()
+        },
+        depth_stencil: Some(wgpu::DepthStencilState {
+            format: ZBUF_FORMAT,
+            depth_write_enabled: Some(true),
+            depth_compare: Some(wgpu::CompareFunction::Less),
+            stencil: Default::default(),
+            bias: Default::default(),
+        }),
+        multisample: Default::default(),
+        fragment: Some(wgpu::FragmentState {
+            module: &shader,
+            entry_point: Some("fs_main"),
+            compilation_options: Default::default(),
+            targets: &[
+                Some(wgpu::ColorTargetState {
+                    format: COLOR_FORMAT,
+                    blend: None,
+                    write_mask: wgpu::ColorWrites::ALL,
+                }),
+                Some(wgpu::ColorTargetState {
+                    format: DEPTH_OUT_FORMAT,
+                    blend: None,
+                    write_mask: wgpu::ColorWrites::ALL,
+                }),
+            ],
+        }),
+        multiview_mask: None,
+        cache: None,
+    });
+    Built {
+        frame_layout,
+        draw_layout,
+        pipeline,
+    }
+}
+
+/// Pops an error scope, turning a captured wgpu error into a [`RenderError::Gpu`].
+pub(super) fn check(scope: wgpu::ErrorScopeGuard, stage: &'static str) -> Result<(), RenderError> {
+    match block_on(scope.pop()) {
+        None => Ok(()),
+        Some(e) => Err(RenderError::Gpu {
+            stage,
+            message: e.to_string(),
+        }),
+    }
+}
+
+/// Adapter preference within one backend: lower is better (discrete GPU first, CPU last).
+fn adapter_rank(info: &wgpu::AdapterInfo) -> u8 {
+    match info.device_type {
+        wgpu::DeviceType::DiscreteGpu => 0,
+        wgpu::DeviceType::IntegratedGpu => 1,
+        wgpu::DeviceType::VirtualGpu => 2,
+        wgpu::DeviceType::Cpu => 3,
+        wgpu::DeviceType::Other => 4,
+    }
+}
+
+fn describe(info: &wgpu::AdapterInfo) -> String {
+    if info.driver_info.is_empty() {
+        format!("{} / {:?}", info.name, info.backend)
+    } else {
+        format!("{} / {} / {:?}", info.name, info.driver_info, info.backend)
+    }
+}
+
+/// f32s as native-endian bytes.
+fn floats(v: &[f32]) -> Vec<u8> {
+    v.iter().flat_map(|x| x.to_ne_bytes()).collect()
+}
+
+/// Drives a future to completion on this thread. wgpu's native futures are ready at once or
+/// after a device poll, so a no-op waker and a yielding loop suffice.
+pub(super) fn block_on<F: Future>(future: F) -> F::Output {
+    let mut future = pin!(future);
+    let mut cx = Context::from_waker(Waker::noop());
+    loop {
+        if let Poll::Ready(out) = future.as_mut().poll(&mut cx) {
+            return out;
+        }
+        std::thread::yield_now();
+    }
+}

@@ -1,0 +1,592 @@
+//! The task machine of the autonomous "go to and pick up" task (thesis 3.5 and 4.3):
+//! `AwaitSelection -> Approach -> Grasp -> Close -> Lift -> Deliver -> Done`, with `Halted`
+//! stopping the robot and asking the operator to select the goal again.
+
+use nalgebra::{Isometry3, Translation3, Vector3};
+
+use super::approach::{approach_step, ApproachInput, ApproachParams};
+use super::cartesian::{move_tool_toward, CartesianGains};
+use super::distance::{distance_from_size, DistanceEstimator, DistanceMode};
+use super::potential_field::{RangeReading, Steering};
+use crate::backend::ir_model::IrSensorModel;
+use crate::backend::{CameraFrame, Command, GripperCommand, Observation};
+use crate::kinematics::{solve_wln, tool_pose, SrParams, Twist, UserWeights};
+use crate::model::{CameraIntrinsics, RobotModel};
+use crate::trial::report::{VelocityRow, WeightsRow};
+use crate::vision::{
+    camera_twist_to_tool, match_goal, CamShiftTracker, GoalImage, IbvsController, PixelRect,
+    TrackUpdate,
+};
+
+/// Why the task halted.
+#[derive(Debug, Clone, PartialEq)]
+pub enum HaltReason {
+    /// CamShift lost the goal (window collapsed, no mass, bad frame).
+    TargetLost(String),
+    /// The centroid jumped more than 20 px between frames (the thesis's errant-centroid check).
+    ErrantCentroid(f64),
+    /// SIFT found too few features for too long in the grasp phase.
+    NoFeatures,
+    /// Every potential-field zone is blocked: teleoperate, then re-select.
+    Blocked,
+    /// The paddles closed on nothing.
+    MissedGrasp,
+}
+
+/// The task's phase.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Phase {
+    /// Waiting for the operator to click the goal.
+    AwaitSelection,
+    /// Driving toward the goal on the tracked centroid (chapter 3).
+    Approach,
+    /// IBVS with SIFT features (chapter 4).
+    Grasp,
+    /// Closing the paddles.
+    Close,
+    /// Lifting the object off its support.
+    Lift,
+    /// Moving to the pre-programmed delivery pose.
+    Deliver,
+    /// Finished: the object is at the delivery pose.
+    Done,
+    /// Stopped; the operator must select again.
+    Halted(HaltReason),
+}
+
+impl Phase {
+    /// A short name for logs and reports.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Phase::AwaitSelection => "await_selection",
+            Phase::Approach => "approach",
+            Phase::Grasp => "grasp",
+            Phase::Close => "close",
+            Phase::Lift => "lift",
+            Phase::Deliver => "deliver",
+            Phase::Done => "done",
+            Phase::Halted(_) => "halted",
+        }
+    }
+}
+
+/// A phase change, with its time.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Transition {
+    /// Time (s, backend clock).
+    pub t_s: f64,
+    /// The new phase.
+    pub to: Phase,
+}
+
+/// What the task needs to know about the goal and the delivery.
+#[derive(Debug, Clone)]
+pub struct TaskConfig {
+    /// The enrolled goal image (rendered or photographed at the grasp pose).
+    pub goal: GoalImage,
+    /// Width of the goal object as the camera sees it (m), for the apparent-size distance cue.
+    pub goal_width_m: f64,
+    /// Camera-to-goal-face distance at the grasp pose (m): the depth of the goal image.
+    pub grasp_depth_m: f64,
+    /// Where the tool delivers the object, in base_link (m).
+    pub delivery_in_chair_m: Vector3<f64>,
+    /// How the distance is estimated.
+    pub distance_mode: DistanceMode,
+    /// Approach tuning.
+    pub approach: ApproachParams,
+}
+
+/// Lift height above the grasp (m).
+const LIFT_M: f64 = 0.10;
+/// The delivery counts as reached within this distance (m).
+const DELIVERY_TOLERANCE_M: f64 = 0.02;
+/// Grasp phase: halt after this long without enough SIFT matches (s).
+const NO_FEATURES_TIMEOUT_S: f64 = 2.0;
+/// Close phase: the paddles count as stopped when the opening changes less than this (m) per tick.
+const PADDLES_STOPPED_M: f64 = 2e-4;
+/// An opening below this after closing means the paddles closed on nothing (m).
+const MISSED_GRASP_M: f64 = 0.008;
+/// Standoff of the first IBVS stage behind the grasp pose (m).
+const PRE_GRASP_STANDOFF_M: f64 = 0.08;
+/// The object stands upright and the approach is level: IBVS servos the translations and the
+/// yaw about the camera's vertical (optical y) and holds pitch and roll.
+const LEVEL_GRASP_AXES: [bool; 6] = [true, true, true, false, true, false];
+/// The grasp phase begins only with the goal within this fraction of the image width of the
+/// centre (the approach keeps turning toward it until then).
+const CENTRED_FRACTION: f64 = 0.08;
+/// CamShift ellipse axis per apparent width of a uniformly coloured face (4 sigma of a uniform
+/// distribution = 4 / sqrt(12)).
+const ELLIPSE_PER_WIDTH: f64 = 1.1547;
+/// SIFT runs on every n-th camera frame in the grasp phase (15 Hz / 3 = 5 Hz: the thesis found
+/// SIFT slow, and the IBVS twist is held in between).
+const SIFT_EVERY_NTH_FRAME: u32 = 3;
+/// Half-size of the CamShift selection window (px, at the frame's resolution).
+const SELECT_HALF_PX: u32 = 12;
+
+/// The controller of the whole task. `update` reads no clock and does no I/O.
+pub struct TaskMachine {
+    config: TaskConfig,
+    phase: Phase,
+    log: Vec<Transition>,
+    tracker: Option<CamShiftTracker>,
+    centroid_px: Option<[f64; 2]>,
+    frame_intrinsics: Option<CameraIntrinsics>,
+    distance: DistanceEstimator,
+    initial_distance_m: Option<f64>,
+    ibvs: IbvsController,
+    grasp_twist: Option<Twist>,
+    last_match_t: f64,
+    last_match_region: Option<PixelRect>,
+    grasp_frames: u32,
+    ibvs_error: Option<f64>,
+    /// True while servoing to the pre-grasp standoff, false for the final approach.
+    pre_grasp: bool,
+    last_opening_m: f64,
+    phase_start_t: f64,
+    lift_target: Option<Isometry3<f64>>,
+    weights: Vec<WeightsRow>,
+    velocities: Vec<VelocityRow>,
+}
+
+/// Intrinsics scaled from the native resolution to a frame's.
+pub fn scaled_intrinsics(
+    native: &CameraIntrinsics,
+    width_px: u32,
+    height_px: u32,
+) -> CameraIntrinsics {
+    let sx = f64::from(width_px) / f64::from(native.width_px);
+    let sy = f64::from(height_px) / f64::from(native.height_px);
+    CameraIntrinsics {
+        width_px,
+        height_px,
+        fx_px: native.fx_px * sx,
+        fy_px: native.fy_px * sy,
+        cx_px: native.cx_px * sx,
+        cy_px: native.cy_px * sy,
+        rate_hz: native.rate_hz,
+    }
+}
+
+impl TaskMachine {
+    /// A task waiting for the operator's selection; the gripper IR sensor's model feeds the
+    /// distance estimate.
+    pub fn new(model: &RobotModel, config: TaskConfig) -> Option<TaskMachine> {
+        let ir = IrSensorModel::new(&model.sensors.ir_sensor("ir_gripper")?.model);
+        let distance = DistanceEstimator::new(config.distance_mode, ir);
+        Some(TaskMachine {
+            config,
+            phase: Phase::AwaitSelection,
+            log: Vec::new(),
+            tracker: None,
+            centroid_px: None,
+            frame_intrinsics: None,
+            distance,
+            initial_distance_m: None,
+            ibvs: IbvsController::default().with_axes(LEVEL_GRASP_AXES),
+            grasp_twist: None,
+            last_match_t: 0.0,
+            last_match_region: None,
+            grasp_frames: 0,
+            ibvs_error: None,
+            pre_grasp: true,
+            last_opening_m: f64::INFINITY,
+            phase_start_t: 0.0,
+            lift_target: None,
+            weights: Vec::new(),
+            velocities: Vec::new(),
+        })
+    }
+
+    /// The current phase.
+    pub fn phase(&self) -> &Phase {
+        &self.phase
+    }
+
+    /// Every phase change so far.
+    pub fn log(&self) -> &[Transition] {
+        &self.log
+    }
+
+    /// The thesis's weights.csv rows (approach phase).
+    pub fn weights_log(&self) -> &[WeightsRow] {
+        &self.weights
+    }
+
+    /// The commanded tool twists (velocities.csv rows).
+    pub fn velocities_log(&self) -> &[VelocityRow] {
+        &self.velocities
+    }
+
+    /// True while the operator's selection is awaited.
+    pub fn wants_selection(&self) -> bool {
+        matches!(self.phase, Phase::AwaitSelection | Phase::Halted(_))
+    }
+
+    fn enter(&mut self, t_s: f64, to: Phase) {
+        tracing::info!(t_s, from = self.phase.name(), to = to.name(), "phase");
+        self.phase = to.clone();
+        self.phase_start_t = t_s;
+        self.log.push(Transition { t_s, to });
+    }
+
+    /// The operator clicked `(u, v)` in `frame`: start tracking and approach.
+    pub fn select(&mut self, frame: &CameraFrame, click: (f64, f64)) -> Result<(), String> {
+        let tracker = CamShiftTracker::select(frame, click.0, click.1, SELECT_HALF_PX)
+            .map_err(|e| e.to_string())?;
+        self.tracker = Some(tracker);
+        self.centroid_px = Some([click.0, click.1]);
+        self.distance.reset();
+        self.initial_distance_m = None;
+        self.ibvs.reset();
+        self.enter(frame.t_s, Phase::Approach);
+        Ok(())
+    }
+
+    /// Starts the grasp phase directly, when the goal is already within the arm's reach and in
+    /// the camera's view (after teleoperation, or in tests of the grasp alone).
+    pub fn begin_grasp(&mut self, t_s: f64) {
+        self.ibvs.reset();
+        self.pre_grasp = true;
+        self.last_match_t = t_s;
+        self.enter(t_s, Phase::Grasp);
+    }
+
+    /// The IBVS feature error norm of the latest matched frame (normalized image units).
+    pub fn ibvs_error(&self) -> Option<f64> {
+        self.ibvs_error
+    }
+
+    /// One control cycle: the command for the next period.
+    pub fn update(&mut self, model: &RobotModel, obs: &Observation) -> Command {
+        let command = match self.phase.clone() {
+            Phase::AwaitSelection | Phase::Halted(_) => Command::stop(),
+            Phase::Approach => self.approach(model, obs),
+            Phase::Grasp => self.grasp(model, obs),
+            Phase::Close => self.close(model, obs),
+            Phase::Lift => self.lift(model, obs),
+            Phase::Deliver => self.deliver(model, obs),
+            Phase::Done => Command {
+                gripper: GripperCommand::Close,
+                ..Command::stop()
+            },
+        };
+        if matches!(self.phase, Phase::Halted(_)) {
+            // Any halt stops the robot in the same cycle; a grasped object stays squeezed.
+            return Command::stop();
+        }
+        command
+    }
+
+    fn ir_volts(model: &RobotModel, obs: &Observation, link: &str) -> Option<f64> {
+        let i = model.sensors.ir.iter().position(|s| s.link == link)?;
+        obs.ir_volts.get(i).copied()
+    }
+
+    fn platform_readings(model: &RobotModel, obs: &Observation) -> Vec<RangeReading> {
+        model
+            .sensors
+            .ir
+            .iter()
+            .zip(&obs.ir_volts)
+            .filter_map(|(spec, volts)| {
+                let mount = model.mount(&spec.link)?;
+                (mount.body == model.root_link).then(|| {
+                    let beam = mount.offset.rotation * Vector3::x();
+                    RangeReading {
+                        heading_rad: beam.y.atan2(beam.x),
+                        distance_m: IrSensorModel::new(&spec.model).distance_m(*volts),
+                    }
+                })
+            })
+            .collect()
+    }
+
+    fn approach(&mut self, model: &RobotModel, obs: &Observation) -> Command {
+        if let Some(frame) = &obs.camera {
+            let Some(tracker) = self.tracker.as_mut() else {
+                self.enter(
+                    obs.t_s,
+                    Phase::Halted(HaltReason::TargetLost("no tracker".into())),
+                );
+                return Command::stop();
+            };
+            match tracker.update(frame) {
+                TrackUpdate::Tracked(track) => {
+                    self.centroid_px = Some(track.centroid_px);
+                    let native = model.sensors.camera("camera_optical").map(|c| c.intrinsics);
+                    if let Some(native) = native {
+                        let k = scaled_intrinsics(&native, frame.width_px, frame.height_px);
+                        // CamShift's ellipse spans 4 standard deviations of the tracked colour:
+                        // 1.155x the width of a uniformly coloured face.
+                        let visual = distance_from_size(
+                            k.fx_px,
+                            self.config.goal_width_m,
+                            track.ellipse.size_px[0].min(track.ellipse.size_px[1])
+                                / ELLIPSE_PER_WIDTH,
+                        );
+                        let volts = Self::ir_volts(model, obs, "ir_gripper").unwrap_or(0.0);
+                        self.distance.update(volts, visual);
+                        self.frame_intrinsics = Some(k);
+                    }
+                }
+                TrackUpdate::Lost(reason) => {
+                    let halt = match reason {
+                        crate::vision::LostReason::ErrantCentroid { jump_px } => {
+                            HaltReason::ErrantCentroid(jump_px)
+                        }
+                        other => HaltReason::TargetLost(format!("{other:?}")),
+                    };
+                    self.enter(obs.t_s, Phase::Halted(halt));
+                    return Command::stop();
+                }
+            }
+        }
+        let (Some(centroid), Some(k)) = (self.centroid_px, self.frame_intrinsics) else {
+            return Command::stop();
+        };
+        // Before any cue arrives the thesis's code assumed 2.5 m.
+        let z = self.distance.estimate_m().unwrap_or(2.5);
+        let z_initial = *self.initial_distance_m.get_or_insert(z);
+        let centred = (centroid[0] - k.cx_px).abs() < CENTRED_FRACTION * f64::from(k.width_px);
+        if z < self.config.approach.grasp_distance_m && centred {
+            self.begin_grasp(obs.t_s);
+            return Command::stop();
+        }
+        let platform = Self::platform_readings(model, obs);
+        let input = ApproachInput {
+            q: &obs.arm_q_rad,
+            centroid_px: centroid,
+            intrinsics: &k,
+            distance_m: z,
+            initial_distance_m: z_initial,
+            platform: &platform,
+        };
+        let Some(out) = approach_step(model, &input, &self.config.approach) else {
+            return Command::stop();
+        };
+        if out.steering == Steering::Blocked {
+            self.enter(obs.t_s, Phase::Halted(HaltReason::Blocked));
+            return Command::stop();
+        }
+        self.weights.push(WeightsRow {
+            t_s: obs.t_s,
+            wx: out.weights[0],
+            wphi: out.weights[1],
+            warm: out.weights[2],
+        });
+        self.log_twist(obs.t_s, &out.twist);
+        Command {
+            arm_rates_rad_s: std::array::from_fn(|i| out.rates[i]),
+            chair_v_m_s: out.rates[7],
+            chair_omega_rad_s: out.rates[8],
+            gripper: GripperCommand::Open,
+        }
+    }
+
+    fn log_twist(&mut self, t_s: f64, twist: &Twist) {
+        self.velocities.push(VelocityRow {
+            t_s,
+            twist: std::array::from_fn(|i| twist[i]),
+        });
+    }
+
+    fn grasp(&mut self, model: &RobotModel, obs: &Observation) -> Command {
+        let frame = obs.camera.as_ref().filter(|_| {
+            self.grasp_frames += 1;
+            self.grasp_frames % SIFT_EVERY_NTH_FRAME == 1
+        });
+        if let Some(frame) = frame {
+            match match_goal(&self.config.goal, frame, self.last_match_region) {
+                Ok(m) if m.pairs.len() >= 4 => {
+                    self.last_match_t = obs.t_s;
+                    self.last_match_region = region_around(&m.pairs, frame);
+                    self.grasp_twist = self.ibvs_twist(model, obs, frame, &m.pairs);
+                }
+                _ => {
+                    // Search the whole frame next time.
+                    self.last_match_region = None;
+                    self.grasp_twist = None;
+                }
+            }
+        }
+        if obs.t_s - self.last_match_t > NO_FEATURES_TIMEOUT_S {
+            self.enter(obs.t_s, Phase::Halted(HaltReason::NoFeatures));
+            return Command::stop();
+        }
+        if matches!(self.phase, Phase::Close) {
+            return self.close(model, obs);
+        }
+        let Some(twist) = self.grasp_twist else {
+            return Command {
+                gripper: GripperCommand::Open,
+                ..Command::stop()
+            };
+        };
+        self.log_twist(obs.t_s, &twist);
+        let arm_only = UserWeights {
+            chair_linear: f64::INFINITY,
+            chair_angular: f64::INFINITY,
+            ..UserWeights::default()
+        };
+        let sol = solve_wln(
+            model,
+            &obs.arm_q_rad,
+            &twist,
+            &arm_only,
+            &SrParams::default(),
+        );
+        Command {
+            arm_rates_rad_s: std::array::from_fn(|i| sol.rates[i]),
+            gripper: GripperCommand::Open,
+            ..Command::stop()
+        }
+    }
+
+    /// IBVS (eq. 4.1-4.8) on the matched pairs: the tool twist in the arm-base frame; enters
+    /// Close on convergence.
+    fn ibvs_twist(
+        &mut self,
+        model: &RobotModel,
+        obs: &Observation,
+        frame: &CameraFrame,
+        pairs: &[([f64; 2], [f64; 2])],
+    ) -> Option<Twist> {
+        let native = model.sensors.camera("camera_optical")?.intrinsics;
+        let k = scaled_intrinsics(&native, frame.width_px, frame.height_px);
+        // First servo to a standoff PRE_GRASP_STANDOFF_M behind the grasp: the goal features
+        // shrunk toward the principal point by Z* / (Z* + d) (a fronto-parallel face seen from
+        // further back), so the paddles line up before they reach the object. Then the grasp.
+        let shrink = if self.pre_grasp {
+            self.config.grasp_depth_m / (self.config.grasp_depth_m + PRE_GRASP_STANDOFF_M)
+        } else {
+            1.0
+        };
+        let desired: Vec<[f64; 2]> = pairs
+            .iter()
+            .map(|p| {
+                [
+                    k.cx_px + (p.0[0] - k.cx_px) * shrink,
+                    k.cy_px + (p.0[1] - k.cy_px) * shrink,
+                ]
+            })
+            .collect();
+        let current: Vec<[f64; 2]> = pairs.iter().map(|p| p.1).collect();
+        let volts = Self::ir_volts(model, obs, "ir_gripper").unwrap_or(0.0);
+        let depth = self
+            .distance
+            .update(volts, None)
+            .unwrap_or(self.config.grasp_depth_m)
+            .max(self.config.grasp_depth_m * 0.5);
+        let out = self.ibvs.step(&current, &desired, depth, &k).ok()?;
+        self.ibvs_error = Some(out.error_norm);
+        if out.converged && self.pre_grasp {
+            tracing::info!(t_s = obs.t_s, "IBVS: at the pre-grasp standoff");
+            self.pre_grasp = false;
+            self.ibvs.reset();
+        } else if out.converged {
+            self.enter(obs.t_s, Phase::Close);
+            self.last_opening_m = f64::INFINITY;
+            return None;
+        }
+        let cam = model.mount("camera_optical")?;
+        let camera_in_tool = model.arm.tool_in_last.inverse() * cam.offset;
+        let t = camera_twist_to_tool(out.twist_camera, &camera_in_tool);
+        let tool = tool_pose(&model.arm, &obs.arm_q_rad);
+        let v = tool.rotation * Vector3::new(t[0], t[1], t[2]);
+        let w = tool.rotation * Vector3::new(t[3], t[4], t[5]);
+        Some(Twist::new(v.x, v.y, v.z, w.x, w.y, w.z))
+    }
+
+    fn close(&mut self, model: &RobotModel, obs: &Observation) -> Command {
+        let opening = obs.gripper_opening_m;
+        let stopped = (self.last_opening_m - opening).abs() < PADDLES_STOPPED_M;
+        self.last_opening_m = opening;
+        if stopped && obs.t_s - self.phase_start_t > 0.3 {
+            if opening < MISSED_GRASP_M {
+                self.enter(obs.t_s, Phase::Halted(HaltReason::MissedGrasp));
+                return Command::stop();
+            }
+            let tool = tool_pose(&model.arm, &obs.arm_q_rad);
+            self.lift_target = Some(Isometry3::from_parts(
+                Translation3::from(tool.translation.vector + Vector3::z() * LIFT_M),
+                tool.rotation,
+            ));
+            self.enter(obs.t_s, Phase::Lift);
+        }
+        Command {
+            gripper: GripperCommand::Close,
+            ..Command::stop()
+        }
+    }
+
+    fn hold_and_move(
+        &mut self,
+        model: &RobotModel,
+        obs: &Observation,
+        target: &Isometry3<f64>,
+    ) -> (Command, f64) {
+        let step = move_tool_toward(
+            model,
+            &obs.arm_q_rad,
+            target,
+            true,
+            &CartesianGains::default(),
+        );
+        (
+            Command {
+                arm_rates_rad_s: step.rates,
+                gripper: GripperCommand::Close,
+                ..Command::stop()
+            },
+            step.position_error_m,
+        )
+    }
+
+    fn lift(&mut self, model: &RobotModel, obs: &Observation) -> Command {
+        let Some(target) = self.lift_target else {
+            return Command::stop();
+        };
+        let (command, error) = self.hold_and_move(model, obs, &target);
+        if error < 0.01 {
+            self.enter(obs.t_s, Phase::Deliver);
+        }
+        command
+    }
+
+    fn deliver(&mut self, model: &RobotModel, obs: &Observation) -> Command {
+        let Some(lifted) = self.lift_target else {
+            return Command::stop();
+        };
+        let goal_in_arm =
+            self.config.delivery_in_chair_m - model.arm_base_in_chair.translation.vector;
+        let target = Isometry3::from_parts(Translation3::from(goal_in_arm), lifted.rotation);
+        let (command, error) = self.hold_and_move(model, obs, &target);
+        if error < DELIVERY_TOLERANCE_M {
+            self.enter(obs.t_s, Phase::Done);
+        }
+        command
+    }
+}
+
+/// The bounding box of the matched frame points, grown by half its size, as the next search
+/// region (the thesis searched only where the object was last seen).
+fn region_around(pairs: &[([f64; 2], [f64; 2])], frame: &CameraFrame) -> Option<PixelRect> {
+    let us = pairs.iter().map(|p| p.1[0]);
+    let vs = pairs.iter().map(|p| p.1[1]);
+    let (u0, u1) = (
+        us.clone().fold(f64::INFINITY, f64::min),
+        us.fold(f64::NEG_INFINITY, f64::max),
+    );
+    let (v0, v1) = (
+        vs.clone().fold(f64::INFINITY, f64::min),
+        vs.fold(f64::NEG_INFINITY, f64::max),
+    );
+    let (w, h) = ((u1 - u0).max(20.0), (v1 - v0).max(20.0));
+    let rect = PixelRect {
+        u_px: (u0 - w / 2.0) as i32,
+        v_px: (v0 - h / 2.0) as i32,
+        width_px: (w * 2.0) as i32,
+        height_px: (h * 2.0) as i32,
+    };
+    rect.clipped(frame.width_px, frame.height_px)
+}

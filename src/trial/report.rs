@@ -1,0 +1,241 @@
+//! Trial reports: per trial `report.json`, the thesis's `weights.csv` and `velocities.csv`;
+//! per batch `summary.json` and a one-screen table beside the thesis's physical result.
+
+use std::io::Write;
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use crate::backend::CameraFrame;
+
+/// Why a trial failed.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FailureCause {
+    /// The track was lost more often than the operator re-selects.
+    TargetLost,
+    /// 300 s of simulated time passed.
+    Timeout,
+    /// The object left the gripper.
+    Dropped,
+    /// The robot hit an obstacle, furniture or the user.
+    Collision,
+    /// SIFT found too few features to servo on.
+    NoFeatures,
+    /// Every potential-field zone was blocked and nobody teleoperated.
+    Blocked,
+    /// The object did not end at the delivery pose.
+    NotDelivered,
+    /// A backend fault stopped the robot.
+    Fault,
+}
+
+/// The time at which each phase began (s, simulated), in order.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PhaseTime {
+    /// Phase name (`approach`, `grasp`, `close`, `lift`, `deliver`, `done`, `halted`).
+    pub phase: String,
+    /// When it began (s).
+    pub t_s: f64,
+}
+
+/// The outcome of one trial.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TrialReport {
+    /// Scenario name.
+    pub scene: String,
+    /// The trial's seed.
+    pub seed: u64,
+    /// Whether the goal object ended in the gripper at the delivery pose.
+    pub success: bool,
+    /// Why not, when not.
+    pub cause: Option<FailureCause>,
+    /// A sentence with the details of the cause.
+    pub detail: String,
+    /// Phase transitions with their times.
+    pub phases: Vec<PhaseTime>,
+    /// Simulated duration of the trial (s).
+    pub duration_s: f64,
+    /// Task time from the first selection to done (s), when done.
+    pub task_time_s: Option<f64>,
+    /// How many times the operator selected the goal.
+    pub selections: u32,
+}
+
+/// One row of the thesis's `weights.csv`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WeightsRow {
+    /// Time (s).
+    pub t_s: f64,
+    /// w_x (eq. 3.1).
+    pub wx: f64,
+    /// w_phi (eq. 3.3).
+    pub wphi: f64,
+    /// Arm weight (eq. 3.4).
+    pub warm: f64,
+}
+
+/// One row of the thesis's `velocities.csv`: the commanded tool twist.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct VelocityRow {
+    /// Time (s).
+    pub t_s: f64,
+    /// Tx, Ty, Tz (m/s) and wx, wy, wz (rad/s).
+    pub twist: [f64; 6],
+}
+
+/// Writes `report.json`, `weights.csv`, `velocities.csv` and the frames (`<name>.png`) into `dir`.
+pub fn write_trial(
+    dir: &Path,
+    report: &TrialReport,
+    weights: &[WeightsRow],
+    velocities: &[VelocityRow],
+    frames: &[(String, CameraFrame)],
+) -> std::io::Result<()> {
+    std::fs::create_dir_all(dir)?;
+    for (name, f) in frames {
+        image::save_buffer(
+            dir.join(format!("{name}.png")),
+            &f.rgb,
+            f.width_px,
+            f.height_px,
+            image::ExtendedColorType::Rgb8,
+        )
+        .map_err(std::io::Error::other)?;
+    }
+    std::fs::write(
+        dir.join("report.json"),
+        serde_json::to_string_pretty(report).map_err(std::io::Error::other)?,
+    )?;
+    let mut w = std::fs::File::create(dir.join("weights.csv"))?;
+    writeln!(w, "t,wx,wphi,warm")?;
+    for r in weights {
+        writeln!(w, "{},{},{},{}", r.t_s, r.wx, r.wphi, r.warm)?;
+    }
+    let mut v = std::fs::File::create(dir.join("velocities.csv"))?;
+    writeln!(v, "t,Tx,Ty,Tz,wx,wy,wz")?;
+    for r in velocities {
+        let t = r.twist;
+        writeln!(
+            v,
+            "{},{},{},{},{},{},{}",
+            r.t_s, t[0], t[1], t[2], t[3], t[4], t[5]
+        )?;
+    }
+    Ok(())
+}
+
+/// Batch statistics, as the thesis reported its 30 physical trials.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Summary {
+    /// Scenario name.
+    pub scene: String,
+    /// Number of trials.
+    pub n: usize,
+    /// Successful trials.
+    pub successes: usize,
+    /// successes / n.
+    pub success_rate: f64,
+    /// Task time of the successful trials (s): mean, sample standard deviation, min, max.
+    pub mean_s: Option<f64>,
+    /// Sample standard deviation (s).
+    pub sd_s: Option<f64>,
+    /// Shortest (s).
+    pub min_s: Option<f64>,
+    /// Longest (s).
+    pub max_s: Option<f64>,
+    /// Failure causes with their counts.
+    pub causes: Vec<(FailureCause, usize)>,
+    /// Mean simulated time per trial (s).
+    pub mean_simulated_s: f64,
+}
+
+/// The thesis's physical result (Pence 2011, chapter 5): 30 trials.
+pub const THESIS: (usize, usize, f64, f64, f64, f64) = (30, 25, 136.0, 47.0, 28.0, 217.0);
+
+/// Summarizes a batch of reports.
+pub fn summarize(scene: &str, reports: &[TrialReport]) -> Summary {
+    let times: Vec<f64> = reports
+        .iter()
+        .filter(|r| r.success)
+        .filter_map(|r| r.task_time_s)
+        .collect();
+    let n = reports.len();
+    let successes = reports.iter().filter(|r| r.success).count();
+    let mean = (!times.is_empty()).then(|| times.iter().sum::<f64>() / times.len() as f64);
+    let sd = mean.filter(|_| times.len() > 1).map(|m| {
+        (times.iter().map(|t| (t - m).powi(2)).sum::<f64>() / (times.len() - 1) as f64).sqrt()
+    });
+    let mut causes: Vec<(FailureCause, usize)> = Vec::new();
+    for c in reports.iter().filter_map(|r| r.cause.clone()) {
+        match causes.iter_mut().find(|(k, _)| *k == c) {
+            Some((_, count)) => *count += 1,
+            None => causes.push((c, 1)),
+        }
+    }
+    let mean_of = |f: fn(&TrialReport) -> f64| {
+        if n == 0 {
+            0.0
+        } else {
+            reports.iter().map(f).sum::<f64>() / n as f64
+        }
+    };
+    Summary {
+        scene: scene.to_string(),
+        n,
+        successes,
+        success_rate: if n == 0 {
+            0.0
+        } else {
+            successes as f64 / n as f64
+        },
+        mean_s: mean,
+        sd_s: sd,
+        min_s: times.iter().copied().reduce(f64::min),
+        max_s: times.iter().copied().reduce(f64::max),
+        causes,
+        mean_simulated_s: mean_of(|r| r.duration_s),
+    }
+}
+
+/// The one-screen table that puts the thesis's numbers beside ours; `wall_s_per_trial` is the
+/// measured wall-clock cost (kept out of the deterministic JSON).
+pub fn table(s: &Summary, wall_s_per_trial: f64) -> String {
+    let f = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{x:.1}"));
+    let (tn, ts, tm, tsd, tmin, tmax) = THESIS;
+    let mut out = String::new();
+    out += &format!(
+        "{:<22} {:>14} {:>14}\n",
+        "",
+        "thesis (real)",
+        format!("{} (sim)", s.scene)
+    );
+    out += &format!("{:<22} {:>14} {:>14}\n", "trials", tn, s.n);
+    out += &format!(
+        "{:<22} {:>13.2}% {:>13.2}%\n",
+        "success rate",
+        100.0 * ts as f64 / tn as f64,
+        100.0 * s.success_rate
+    );
+    out += &format!(
+        "{:<22} {:>14.1} {:>14}\n",
+        "mean task time (s)",
+        tm,
+        f(s.mean_s)
+    );
+    out += &format!("{:<22} {:>14.1} {:>14}\n", "sd (s)", tsd, f(s.sd_s));
+    out += &format!("{:<22} {:>14.1} {:>14}\n", "min (s)", tmin, f(s.min_s));
+    out += &format!("{:<22} {:>14.1} {:>14}\n", "max (s)", tmax, f(s.max_s));
+    for (c, k) in &s.causes {
+        out += &format!("{:<22} {:>14} {:>14}\n", format!("failed: {c:?}"), "", k);
+    }
+    out += &format!(
+        "{:<22} {:>14} {:>14.1}\n",
+        "simulated s per trial", "", s.mean_simulated_s
+    );
+    out += &format!(
+        "{:<22} {:>14} {:>14.1}\n",
+        "wall s per trial", "", wall_s_per_trial
+    );
+    out
+}

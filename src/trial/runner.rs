@@ -1,0 +1,284 @@
+//! One automated go-to-and-pick-up trial in the simulator: the read -> update -> write loop at
+//! the control period with the Limiter always on, the scripted operator, and the judging of the
+//! outcome from ground truth.
+
+use std::path::Path;
+
+use nalgebra::{Isometry3, Point3, Vector3};
+
+use super::grasp_plan::{grasp_plan, GraspPlanError};
+use super::operator::{project, ScriptedOperator};
+use super::report::{FailureCause, PhaseTime, TrialReport, VelocityRow, WeightsRow};
+use crate::backend::sim::scene::Scenario;
+use crate::backend::sim::{CameraConfig, SimBackend};
+use crate::backend::{Backend, BackendError, CameraFrame, Command, Limiter, LimiterConfig};
+use crate::control::approach::ApproachParams;
+use crate::control::distance::DistanceMode;
+use crate::control::operator::{Operator, Prompt};
+use crate::control::task::{scaled_intrinsics, HaltReason, Phase, TaskConfig, TaskMachine};
+use crate::model::RobotModel;
+use crate::vision::GoalImage;
+
+/// Options of one trial.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TrialOptions {
+    /// Seed of this trial: the scenario is randomized within its ranges from it.
+    pub seed: u64,
+    /// How the controller estimates the distance to the goal.
+    pub distance_mode: DistanceMode,
+    /// Simulated camera resolution and rate.
+    pub camera: CameraConfig,
+    /// Give up after this much simulated time (s).
+    pub max_time_s: f64,
+    /// Selections the operator makes at most (the first plus re-selections after halts).
+    pub max_selections: u32,
+}
+
+impl TrialOptions {
+    /// The trial definition of the controller issue: 300 s, the first selection plus 3 re-selections.
+    pub fn standard(seed: u64, camera: CameraConfig) -> Self {
+        TrialOptions {
+            seed,
+            distance_mode: DistanceMode::Fused,
+            camera,
+            max_time_s: 300.0,
+            max_selections: 4,
+        }
+    }
+}
+
+/// A trial's report and logs.
+#[derive(Debug, Clone)]
+pub struct TrialOutcome {
+    /// The judged outcome.
+    pub report: TrialReport,
+    /// weights.csv rows.
+    pub weights: Vec<WeightsRow>,
+    /// velocities.csv rows.
+    pub velocities: Vec<VelocityRow>,
+    /// The enrolled goal image, then the camera frame at each phase change, named by phase.
+    pub frames: Vec<(String, CameraFrame)>,
+}
+
+/// Why a trial could not even be run.
+#[derive(Debug, thiserror::Error)]
+pub enum TrialError {
+    /// The simulator or camera failed to start.
+    #[error(transparent)]
+    Backend(#[from] BackendError),
+    /// The goal cannot be grasped as placed.
+    #[error(transparent)]
+    Plan(#[from] GraspPlanError),
+    /// The goal image did not enroll.
+    #[error("enrolling the goal image failed: {0}")]
+    Enroll(String),
+    /// The scenario has no goal object.
+    #[error("the scenario's goal object is missing")]
+    NoGoal,
+}
+
+/// How long the object must stay held at the delivery pose before the trial counts (s).
+const HOLD_AFTER_DONE_S: f64 = 1.0;
+/// The object must end within this distance of the delivery pose (m).
+const DELIVERY_RADIUS_M: f64 = 0.15;
+/// The object's bottom must end at least this far above the floor (m): held, not dropped.
+const LIFTED_M: f64 = 0.05;
+/// The object must end at least this far (horizontally) from where it stood (m): carried.
+const CARRIED_M: f64 = 0.3;
+
+fn cause_of(halt: &HaltReason) -> FailureCause {
+    match halt {
+        HaltReason::TargetLost(_) | HaltReason::ErrantCentroid(_) => FailureCause::TargetLost,
+        HaltReason::NoFeatures => FailureCause::NoFeatures,
+        HaltReason::Blocked => FailureCause::Blocked,
+        HaltReason::MissedGrasp => FailureCause::Dropped,
+    }
+}
+
+/// Runs one trial of `base` (randomized by `opts.seed`); textures resolve against `base_dir`.
+pub fn run_trial(
+    model: &RobotModel,
+    base: &Scenario,
+    base_dir: &Path,
+    opts: &TrialOptions,
+) -> Result<TrialOutcome, TrialError> {
+    let scenario = base.randomized(opts.seed);
+    let goal = scenario.goal().ok_or(TrialError::NoGoal)?.clone();
+    let mut sim = SimBackend::with_camera(model.clone(), &scenario, base_dir, opts.camera)?;
+    let goal_start = sim
+        .world()
+        .object_pose(&goal.id)
+        .ok_or(TrialError::NoGoal)?;
+    let start = [scenario.start.x_m, scenario.start.y_m];
+    let plan = grasp_plan(model, &goal, &goal_start, start)?;
+    let goal_frame = sim
+        .render_at(&plan.camera_in_world)
+        .ok_or_else(|| TrialError::Enroll("no camera".into()))??;
+    let mut frames = vec![("goal".to_string(), goal_frame.clone())];
+    let goal_image =
+        GoalImage::from_frame(&goal_frame).map_err(|e| TrialError::Enroll(e.to_string()))?;
+    let native = model
+        .sensors
+        .camera("camera_optical")
+        .map(|c| c.intrinsics)
+        .ok_or_else(|| TrialError::Enroll("no camera_optical".into()))?;
+    let config = TaskConfig {
+        goal: goal_image,
+        goal_width_m: plan.width_m,
+        grasp_depth_m: plan.face_depth_m,
+        delivery_in_chair_m: Vector3::from(scenario.delivery.position_m),
+        distance_mode: opts.distance_mode,
+        approach: ApproachParams::default(),
+    };
+    let mut task = TaskMachine::new(model, config)
+        .ok_or_else(|| TrialError::Enroll("no gripper IR".into()))?;
+    let mut robot = Limiter::new(sim, LimiterConfig::default());
+    let mut operator = ScriptedOperator::default();
+    let mut first_selection_t = None;
+    let mut done_t = None;
+    let mut failure: Option<(FailureCause, String)> = None;
+    let mut t = 0.0;
+    let mut last_frame: Option<CameraFrame> = None;
+    loop {
+        let obs = match robot.read() {
+            Ok(o) => o,
+            Err(e) => {
+                failure = Some((FailureCause::Fault, e.to_string()));
+                break;
+            }
+        };
+        t = obs.t_s;
+        if let Some(f) = &obs.camera {
+            last_frame = Some(f.clone());
+        }
+        if t > opts.max_time_s {
+            failure = Some((
+                FailureCause::Timeout,
+                format!("phase {} at {t:.1} s", task.phase().name()),
+            ));
+            break;
+        }
+        let mut command = Command::stop();
+        if task.wants_selection() {
+            if let Some(frame) = &obs.camera {
+                if operator.selections >= opts.max_selections {
+                    let (cause, detail) = match task.phase() {
+                        Phase::Halted(h) => (cause_of(h), format!("{h:?}")),
+                        _ => (FailureCause::TargetLost, "goal never in view".into()),
+                    };
+                    failure = Some((cause, detail));
+                    break;
+                }
+                let world = robot.inner().world();
+                let camera = world.frame_pose(model, "camera_optical");
+                let center = world
+                    .object_pose(&goal.id)
+                    .map(|p| Point3::from(p.translation.vector));
+                let k = scaled_intrinsics(&native, frame.width_px, frame.height_px);
+                operator.aim(camera.zip(center).and_then(|(c, p)| project(&c, &k, &p)));
+                let prompt = match task.phase() {
+                    Phase::Halted(h) => Prompt::Reselect {
+                        reason: format!("{h:?}"),
+                    },
+                    _ => Prompt::SelectGoal,
+                };
+                match operator.select(&prompt, frame) {
+                    Some(click) => {
+                        if task.select(frame, click).is_ok() {
+                            first_selection_t.get_or_insert(t);
+                        }
+                    }
+                    None => {
+                        failure = Some((
+                            FailureCause::TargetLost,
+                            "goal out of the camera's view".into(),
+                        ));
+                        break;
+                    }
+                }
+            }
+        } else {
+            let before = task.log().len();
+            command = task.update(model, &obs);
+            if task.log().len() != before {
+                if let Some(frame) = &obs.camera {
+                    let n = frames.len();
+                    frames.push((format!("{n:02}_{}", task.phase().name()), frame.clone()));
+                }
+            }
+        }
+        if let Err(e) = robot.write(&command) {
+            failure = Some((FailureCause::Fault, e.to_string()));
+            break;
+        }
+        if *task.phase() == Phase::Done {
+            let since = *done_t.get_or_insert(t);
+            if t - since >= HOLD_AFTER_DONE_S {
+                break;
+            }
+        }
+    }
+    if let Some(f) = last_frame {
+        frames.push((format!("{:02}_final", frames.len()), f));
+    }
+    let world = robot.inner().world();
+    let object = world
+        .object_pose(&goal.id)
+        .unwrap_or_else(Isometry3::identity);
+    let success = failure.is_none() && {
+        let [x, y, yaw] = world.chair_pose();
+        let chair = Isometry3::new(Vector3::new(x, y, 0.0), Vector3::z() * yaw);
+        let delivery = chair
+            * Point3::from(
+                Vector3::from(scenario.delivery.position_m)
+                    + Vector3::z() * model.chair.wheel_radius_m,
+            );
+        let off = (Point3::from(object.translation.vector) - delivery).norm();
+        // Held, not lying somewhere: its centre well above the floor, and carried away from
+        // where it stood.
+        let above_floor = object.translation.z - goal.height_m() / 2.0;
+        let carried = (object.translation.vector - goal_start.translation.vector)
+            .xy()
+            .norm();
+        if off > DELIVERY_RADIUS_M {
+            failure = Some((
+                FailureCause::NotDelivered,
+                format!("object {off:.3} m from the delivery pose"),
+            ));
+        } else if above_floor < LIFTED_M || carried < CARRIED_M {
+            failure = Some((
+                FailureCause::Dropped,
+                format!("object {above_floor:.3} m above the floor, {carried:.3} m from its start"),
+            ));
+        }
+        failure.is_none()
+    };
+    let (cause, detail) = match failure {
+        Some((c, d)) => (Some(c), d),
+        None => (None, String::new()),
+    };
+    let report = TrialReport {
+        scene: scenario.name.clone(),
+        seed: opts.seed,
+        success,
+        cause,
+        detail,
+        phases: task
+            .log()
+            .iter()
+            .map(|tr| PhaseTime {
+                phase: tr.to.name().to_string(),
+                t_s: tr.t_s,
+            })
+            .collect(),
+        duration_s: t,
+        task_time_s: done_t.zip(first_selection_t).map(|(d, s)| d - s),
+        selections: operator.selections,
+    };
+    Ok(TrialOutcome {
+        report,
+        weights: task.weights_log().to_vec(),
+        velocities: task.velocities_log().to_vec(),
+        frames,
+    })
+}
