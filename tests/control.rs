@@ -11,7 +11,7 @@ use wmra::control::weights::{arm_weight, chair_rotation_weight, chair_translatio
 use wmra::kinematics::{system_jacobian, tool_pose, SystemRates};
 use wmra::model::RobotModel;
 
-const START_Q_DEG: [f64; 7] = [90.0, 90.0, 0.0, 90.0, 90.0, 75.0, 0.0];
+use wmra::backend::sim::START_ARM_Q_DEG as START_Q_DEG;
 
 #[test]
 fn approach_weights_favour_the_chair_far_away_and_the_arm_near() {

@@ -79,7 +79,7 @@ fn fixture_is_valid() {
     assert_eq!(s.floor.friction, 0.8);
     assert_eq!(s.lights.len(), 1);
     assert_eq!(s.lights[0].position_m, [0.0, 0.0, 3.0]);
-    assert_eq!(s.delivery.position_m, [0.45, 0.05, 0.55]);
+    assert_eq!(s.delivery.position_m, [0.5, 0.0, 0.75]);
     assert_eq!(
         s.objects[1].texture,
         Texture::File {
@@ -162,7 +162,7 @@ fn save_load_round_trip_writes_defaults() {
         "size_m = [12.0, 12.0]",
         "ir_sigma_v = 0.015",
         "camera_sigma = 0.0",
-        "position_m = [0.45, 0.05, 0.55]",
+        "position_m = [0.5, 0.0, 0.75]",
         "start_xy_m = 0.0",
         "intensity = 1.0",
         "color = [",

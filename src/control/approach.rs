@@ -2,7 +2,7 @@
 //! over all 9 DoF by the weighted least-norm solver with the weights of eq. 3.1-3.4, steered
 //! around obstacles by the potential field of eq. 3.5.
 
-use nalgebra::{Isometry3, Vector2, Vector3};
+use nalgebra::{Isometry3, Matrix3, Rotation3, UnitQuaternion, Vector2, Vector3};
 
 use super::potential_field::{steer, zone_repulsions, FieldParams, RangeReading, Steering};
 use super::weights::{
@@ -26,6 +26,8 @@ pub struct ApproachParams {
     pub k_heading: f64,
     /// Vertical speed per unit of normalized vertical image error and metre of distance (1/s).
     pub k_vertical: f64,
+    /// Turn rate per radian of pitch or roll away from level (1/s).
+    pub k_level: f64,
     /// The weights' gains (eq. 3.1-3.4).
     pub gains: ApproachGains,
     /// The repulsive field.
@@ -40,6 +42,7 @@ impl Default for ApproachParams {
             k_distance: 0.4,
             k_heading: 0.8,
             k_vertical: 0.5,
+            k_level: 1.0,
             gains: ApproachGains::default(),
             field: FieldParams::default(),
         }
@@ -82,6 +85,19 @@ pub fn camera_in_arm_base(model: &RobotModel, q: &[f64; ARM_DOF]) -> Option<Isom
     let frames = arm_frames(&model.arm, q);
     let last = frames.links[ARM_DOF - 1];
     (mount.body == model.arm.joints[ARM_DOF - 1].child).then(|| last * mount.offset)
+}
+
+/// Angular velocity (arm-base frame, rad/s) that turns a tool with orientation `r` back to
+/// level: approach axis horizontal, tool y pointing down, same heading.
+pub fn level_correction(r: &UnitQuaternion<f64>, gain: f64) -> Vector3<f64> {
+    let a = r * Vector3::z();
+    let Some(z) = Vector3::new(a.x, a.y, 0.0).try_normalize(1e-9) else {
+        return Vector3::zeros();
+    };
+    let y = -Vector3::z();
+    let level = Rotation3::from_matrix_unchecked(Matrix3::from_columns(&[y.cross(&z), y, z]));
+    let error = UnitQuaternion::from_rotation_matrix(&level) * r.inverse();
+    error.scaled_axis() * gain
 }
 
 /// An angle wrapped into (-pi, pi] (rad).
@@ -127,19 +143,31 @@ pub fn approach_step(
     let z = input.distance_m;
     let speed = (p.k_distance * (z - p.grasp_distance_m)).clamp(0.0, p.max_speed_m_s) * clearance;
     let vertical = -p.k_vertical * (v - k.cy_px) / k.fy_px * z;
-    // Turn the camera toward the chosen heading (the chair's turn turns the tool with it).
-    let turn = if matches!(steering, Steering::Blocked) {
-        0.0
+    // The chair turns toward the chosen heading (the goal's, or a free zone's) while the
+    // camera keeps turning toward the goal: the arm makes up the difference, so steering around
+    // an obstacle does not lose the track.
+    let (chair_turn, camera_turn) = if matches!(steering, Steering::Blocked) {
+        (0.0, 0.0)
     } else {
-        p.k_heading * wrap_angle(heading - camera_heading)
+        (
+            p.k_heading * wrap_angle(heading),
+            p.k_heading * wrap_angle(goal_heading - camera_heading),
+        )
     };
-    // The task twist is what driving at `speed` while turning at `turn` would give the tool
-    // (eq. 2.1, 2.4-2.6), plus the vertical centring only the arm can do: far away the cheap chair
-    // delivers it, near the goal the arm takes over as its weights fall (eq. 3.1, 3.4).
+    // The task twist is what driving at `speed` while turning at `chair_turn` would give the
+    // tool (eq. 2.1, 2.4-2.6), with the vertical centring only the arm can do and the camera's
+    // own turn: far away the cheap chair delivers it, near the goal the arm takes over as its
+    // weights fall (eq. 3.1, 3.4).
     let tool = frames_tool(model, input.q);
-    let chair = chair_columns(&model.chair, tool.x, tool.y, 0.0)
-        * Vector2::new(speed * heading.cos(), turn);
-    let twist = chair + Twist::new(0.0, 0.0, vertical, 0.0, 0.0, 0.0);
+    let mut twist = chair_columns(&model.chair, tool.x, tool.y, 0.0)
+        * Vector2::new(speed * heading.cos(), chair_turn);
+    twist[2] += vertical;
+    // Keep the camera level (pitch and roll back to zero): without this feedback the velocity
+    // errors of a long approach add up and the camera ends up looking at the floor.
+    let level = level_correction(&tool_pose(&model.arm, input.q).rotation, p.k_level);
+    twist[3] = level.x;
+    twist[4] = level.y;
+    twist[5] = camera_turn;
     // The image error the chosen heading leaves (eq. 3.2), for w_phi (eq. 3.3 / 3.5).
     let e_x = if heading == goal_heading {
         image_error_x(u, k.cx_px)

@@ -1,6 +1,8 @@
 //! The operator: where the goal selection comes from and where prompts go.
 
-use crate::backend::CameraFrame;
+use crate::backend::{CameraFrame, Command};
+use crate::kinematics::{solve_wln, SrParams, Twist, UserWeights};
+use crate::model::{RobotModel, ARM_DOF};
 
 /// Why the operator is being asked.
 #[derive(Debug, Clone, PartialEq)]
@@ -32,4 +34,27 @@ pub trait Operator {
     fn select(&mut self, prompt: &Prompt, frame: &CameraFrame) -> Option<(f64, f64)>;
     /// Assisted teleoperation when no zone is free: the jog to apply this cycle, `None` when done.
     fn teleoperate(&mut self) -> Option<Jog>;
+}
+
+/// The command that carries out a jog: the tool twist resolved by the arm alone (weighted
+/// least-norm with the chair locked) plus the chair velocity as given.
+pub fn jog_command(model: &RobotModel, q: &[f64; ARM_DOF], jog: &Jog) -> Command {
+    let arm_only = UserWeights {
+        chair_linear: f64::INFINITY,
+        chair_angular: f64::INFINITY,
+        ..UserWeights::default()
+    };
+    let sol = solve_wln(
+        model,
+        q,
+        &Twist::from(jog.tool_twist),
+        &arm_only,
+        &SrParams::default(),
+    );
+    Command {
+        arm_rates_rad_s: std::array::from_fn(|i| sol.rates[i]),
+        chair_v_m_s: jog.chair_v_m_s,
+        chair_omega_rad_s: jog.chair_omega_rad_s,
+        ..Command::stop()
+    }
 }

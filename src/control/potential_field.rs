@@ -23,14 +23,15 @@ pub struct FieldParams {
 }
 
 impl Default for FieldParams {
-    /// Obstacles within 1 m repel; a zone is blocked by an obstacle at 0.2 m. The gain is of
-    /// the order of the attraction of eq. 3.3 (about 1-3), so an obstacle 0.35 m ahead turns
-    /// the chair into the neighbouring zone.
+    /// Obstacles within 1 m repel; a zone is blocked by an obstacle at 0.2 m. The gain is set
+    /// against the attraction of eq. 3.3 (about 2.7 for the goal's zone, 1.4 for its neighbour),
+    /// so an obstacle about 0.7 m ahead (the Sharp sensor's range is 0.8 m) turns the chair into
+    /// the neighbouring zone: the arm reaches 0.3 m ahead of the platform sensors.
     fn default() -> Self {
         FieldParams {
             influence_m: 1.0,
-            gain: 1.5,
-            blocked: 1.5 * (1.0 / 0.2 - 1.0),
+            gain: 3.0,
+            blocked: 3.0 * (1.0 / 0.2 - 1.0),
         }
     }
 }

@@ -532,6 +532,13 @@ impl TaskMachine {
             true,
             &CartesianGains::default(),
         );
+        tracing::debug!(
+            t_s = obs.t_s,
+            position_error_m = step.position_error_m,
+            rotation_error_rad = step.rotation_error_rad,
+            q_deg = ?obs.arm_q_rad.map(|q| (q.to_degrees() * 10.0).round() / 10.0),
+            "cartesian move"
+        );
         (
             Command {
                 arm_rates_rad_s: step.rates,

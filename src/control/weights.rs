@@ -12,13 +12,16 @@ pub struct ApproachGains {
 }
 
 impl Default for ApproachGains {
-    /// Chosen so that at the thesis's 2.5-3 m start the arm weighs about 10x the chair
-    /// and at 0.5 m the chair weighs about 3x the arm.
+    /// Chosen so that the arm and the chair weigh the same (`lambda_arm z = z_i / z`) at about
+    /// 0.4 m from a goal first seen 2.5 m away: the chair drives almost all the way (at the start
+    /// the arm weighs ~15x the chair) and the arm takes over only for the last few tens of
+    /// centimetres, so it reaches the grasp with its elbow bent, away from the stretched-arm
+    /// singularity.
     fn default() -> Self {
         ApproachGains {
             lambda_x: 1.0,
             lambda_phi: 1.0,
-            lambda_arm: 4.0,
+            lambda_arm: 15.0,
         }
     }
 }

@@ -8,18 +8,32 @@ use crate::backend::CameraFrame;
 use crate::control::operator::{Jog, Operator, Prompt};
 use crate::model::CameraIntrinsics;
 
-/// A scripted operator that clicks the point it was given and never teleoperates.
+/// A scripted operator that clicks the point it was given, or, when the goal is out of view,
+/// turns the chair toward it with the joystick (assisted teleoperation) first.
 #[derive(Debug, Default)]
 pub struct ScriptedOperator {
     click: Option<(f64, f64)>,
+    jog: Option<Jog>,
     /// How many selections it has made.
     pub selections: u32,
 }
+
+/// Turn rate of the scripted operator's joystick when looking for the goal (rad/s).
+const LOOK_TURN_RAD_S: f64 = 0.3;
 
 impl ScriptedOperator {
     /// Sets the pixel to click at the next prompt (`None` when the goal is out of view).
     pub fn aim(&mut self, click: Option<(f64, f64)>) {
         self.click = click;
+    }
+
+    /// Sets the jog of the next teleoperation cycle: turn the chair toward a goal whose bearing
+    /// from the camera's optical axis is `bearing_rad` (counter-clockwise, seen from above).
+    pub fn look_toward(&mut self, bearing_rad: f64) {
+        self.jog = Some(Jog {
+            chair_omega_rad_s: LOOK_TURN_RAD_S * bearing_rad.signum(),
+            ..Jog::default()
+        });
     }
 }
 
@@ -33,7 +47,7 @@ impl Operator for ScriptedOperator {
     }
 
     fn teleoperate(&mut self) -> Option<Jog> {
-        None
+        self.jog.take()
     }
 }
 

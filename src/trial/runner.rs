@@ -10,11 +10,11 @@ use super::grasp_plan::{grasp_plan, GraspPlanError};
 use super::operator::{project, ScriptedOperator};
 use super::report::{FailureCause, PhaseTime, TrialReport, VelocityRow, WeightsRow};
 use crate::backend::sim::scene::Scenario;
-use crate::backend::sim::{CameraConfig, SimBackend};
+use crate::backend::sim::{CameraConfig, SimBackend, CONTROL_PERIOD_S};
 use crate::backend::{Backend, BackendError, CameraFrame, Command, Limiter, LimiterConfig};
 use crate::control::approach::ApproachParams;
 use crate::control::distance::DistanceMode;
-use crate::control::operator::{Operator, Prompt};
+use crate::control::operator::{jog_command, Operator, Prompt};
 use crate::control::task::{scaled_intrinsics, HaltReason, Phase, TaskConfig, TaskMachine};
 use crate::model::RobotModel;
 use crate::vision::GoalImage;
@@ -77,6 +77,8 @@ pub enum TrialError {
     NoGoal,
 }
 
+/// How long the scripted operator may teleoperate in all to bring the goal into view (s).
+const MAX_TELEOP_S: f64 = 30.0;
 /// How long the object must stay held at the delivery pose before the trial counts (s).
 const HOLD_AFTER_DONE_S: f64 = 1.0;
 /// The object must end within this distance of the delivery pose (m).
@@ -138,6 +140,7 @@ pub fn run_trial(
     let mut done_t = None;
     let mut failure: Option<(FailureCause, String)> = None;
     let mut t = 0.0;
+    let mut teleop_s = 0.0;
     let mut last_frame: Option<CameraFrame> = None;
     loop {
         let obs = match robot.read() {
@@ -175,7 +178,29 @@ pub fn run_trial(
                     .object_pose(&goal.id)
                     .map(|p| Point3::from(p.translation.vector));
                 let k = scaled_intrinsics(&native, frame.width_px, frame.height_px);
-                operator.aim(camera.zip(center).and_then(|(c, p)| project(&c, &k, &p)));
+                let click = camera.zip(center).and_then(|(c, p)| project(&c, &k, &p));
+                if click.is_none() {
+                    // Out of view: the operator turns the chair toward it first.
+                    if let Some((cam, p)) = camera.zip(center) {
+                        if teleop_s < MAX_TELEOP_S {
+                            let d = p - Point3::from(cam.translation.vector);
+                            let axis = cam.rotation * Vector3::z();
+                            let bearing = d.y.atan2(d.x) - axis.y.atan2(axis.x);
+                            operator.look_toward(bearing.sin().atan2(bearing.cos()));
+                            if let Some(jog) = operator.teleoperate() {
+                                teleop_s += CONTROL_PERIOD_S;
+                                if let Err(e) =
+                                    robot.write(&jog_command(model, &obs.arm_q_rad, &jog))
+                                {
+                                    failure = Some((FailureCause::Fault, e.to_string()));
+                                    break;
+                                }
+                                continue;
+                            }
+                        }
+                    }
+                }
+                operator.aim(click);
                 let prompt = match task.phase() {
                     Phase::Halted(h) => Prompt::Reselect {
                         reason: format!("{h:?}"),

@@ -34,6 +34,9 @@ const FLOOR_GROUP: Group = Group::GROUP_4;
 
 /// Gripper paddle speed when opening or closing (m/s): within the WMRA's 30-50 mm/s.
 const PADDLE_SPEED_M_S: f64 = 0.04;
+/// Paddle motor velocity gain (N per m/s) and holding stiffness (N/m), force-based.
+const PADDLE_GAIN_N_S_M: f32 = 5.0e3;
+const PADDLE_HOLD_N_M: f32 = 2.0e4;
 /// Arm joint motor gains (acceleration-based: 1/s^2 and 1/s).
 const ARM_STIFFNESS: f32 = 1.0e5;
 const ARM_DAMPING: f32 = 2.0e3;
@@ -384,14 +387,19 @@ impl SimWorld {
             let drive = self.paddle_drive;
             let held = self.paddle_hold[k] as f32;
             self.with_joint(self.paddles[k], |j, axis| {
+                // Force-based, so a paddle stalled on an object squeezes with the full force
+                // limit: the velocity gain reaches 20 N at a 4 mm/s stall.
+                j.set_motor_model(axis, MotorModel::ForceBased);
                 match drive {
                     PaddleDrive::Opening => {
-                        j.set_motor_velocity(axis, PADDLE_SPEED_M_S as f32, 1.0e3)
+                        j.set_motor_velocity(axis, PADDLE_SPEED_M_S as f32, PADDLE_GAIN_N_S_M)
                     }
                     PaddleDrive::Closing => {
-                        j.set_motor_velocity(axis, -PADDLE_SPEED_M_S as f32, 1.0e3)
+                        j.set_motor_velocity(axis, -PADDLE_SPEED_M_S as f32, PADDLE_GAIN_N_S_M)
                     }
-                    PaddleDrive::Stopped => j.set_motor(axis, held, 0.0, 1.0e4, 1.0e3),
+                    PaddleDrive::Stopped => {
+                        j.set_motor(axis, held, 0.0, PADDLE_HOLD_N_M, PADDLE_GAIN_N_S_M)
+                    }
                 };
                 j.set_motor_max_force(axis, force);
             });

@@ -71,14 +71,16 @@ impl Default for Noise {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct Delivery {
-    /// Tool position for delivery (m, in the chair's `base_link` frame); default [0.45, 0.05, 0.55].
+    /// Tool position for delivery (m, in the chair's `base_link` frame); default
+    /// [0.5, 0.0, 0.75]: in front of the user at chest height, high enough that a held object
+    /// clears the lap.
     pub position_m: [f64; 3],
 }
 
 impl Default for Delivery {
     fn default() -> Self {
         Delivery {
-            position_m: [0.45, 0.05, 0.55],
+            position_m: [0.5, 0.0, 0.75],
         }
     }
 }
