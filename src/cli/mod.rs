@@ -102,6 +102,15 @@ pub enum Command {
         #[command(flatten)]
         args: trial::TrialArgs,
     },
+    /// Run a batch of trials in parallel and summarize them beside the thesis's results.
+    Trials {
+        /// Robot description.
+        #[command(flatten)]
+        model: ModelArgs,
+        /// The batch.
+        #[command(flatten)]
+        args: trial::TrialsArgs,
+    },
 }
 
 /// Runs a parsed command line, writing its output to stdout.
@@ -111,5 +120,6 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
         Command::Kinematics { model, query } => kinematics::run(&model.load()?, &query),
         Command::Sim { model, args } => sim::run(model.load()?, &args),
         Command::Trial { model, args } => trial::run(model.load()?, &args),
+        Command::Trials { model, args } => trial::run_batch_cli(model.load()?, &args),
     }
 }

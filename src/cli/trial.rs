@@ -7,7 +7,8 @@ use crate::backend::sim::scene::Scenario;
 use crate::backend::sim::CameraConfig;
 use crate::control::distance::DistanceMode;
 use crate::model::RobotModel;
-use crate::trial::report::write_trial;
+use crate::trial::batch::{run_batch, BatchSpec};
+use crate::trial::report::{summarize, table, write_trial};
 use crate::trial::runner::{run_trial, TrialOptions};
 
 /// Arguments of `wmra trial`.
@@ -76,5 +77,106 @@ pub fn run(model: RobotModel, args: &TrialArgs) -> Result<(), CliError> {
         println!("  {:>7.2} s  {}", p.t_s, p.phase);
     }
     println!("report: {}", args.out.join("report.json").display());
+    Ok(())
+}
+
+/// Arguments of `wmra trials`.
+#[derive(Debug, clap::Args)]
+pub struct TrialsArgs {
+    /// Scenario file.
+    #[arg(long, default_value = concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/kitchen.toml"))]
+    pub scene: PathBuf,
+    /// Number of trials.
+    #[arg(long, default_value_t = 30)]
+    pub n: usize,
+    /// Batch seed; each trial's seed is derived from it.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Trials run in parallel.
+    #[arg(long, default_value_t = 2)]
+    pub jobs: usize,
+    /// Output folder: one sub-folder per trial, summary.json and summary.txt.
+    #[arg(long, default_value = "trials-out")]
+    pub out: PathBuf,
+    /// Distance estimate: `fused` or `ir-only`.
+    #[arg(long, default_value = "fused", value_parser = ["fused", "ir-only"])]
+    pub distance: String,
+}
+
+/// Runs a batch and prints the table beside the thesis's numbers.
+pub fn run_batch_cli(model: RobotModel, args: &TrialsArgs) -> Result<(), CliError> {
+    let scenario = Scenario::load(&args.scene)?;
+    let base_dir = args.scene.parent().map(PathBuf::from).unwrap_or_default();
+    let camera = model
+        .sensors
+        .camera("camera_optical")
+        .map(|c| CameraConfig::thesis(&c.intrinsics))
+        .ok_or_else(|| CliError::Usage {
+            flag: "--sensors".into(),
+            problem: "no camera on camera_optical".into(),
+        })?;
+    let mut template = TrialOptions::standard(args.seed, camera);
+    if args.distance == "ir-only" {
+        template.distance_mode = DistanceMode::IrOnly;
+    }
+    let started = std::time::Instant::now();
+    let progress = |k: usize, n: usize, r: &Result<_, _>| match r {
+        Ok(o) => {
+            let o: &crate::trial::runner::TrialOutcome = o;
+            eprintln!(
+                "[{k}/{n}] seed {} {} {:.1} s simulated{}",
+                o.report.seed,
+                if o.report.success {
+                    "SUCCESS"
+                } else {
+                    "FAILED "
+                },
+                o.report.duration_s,
+                o.report
+                    .cause
+                    .as_ref()
+                    .map_or(String::new(), |c| format!(" ({c:?})"))
+            )
+        }
+        Err(e) => eprintln!("[{k}/{n}] error: {e}"),
+    };
+    let spec = BatchSpec {
+        scenario: &scenario,
+        base_dir: &base_dir,
+        template,
+        seed: args.seed,
+        n: args.n,
+        jobs: args.jobs,
+    };
+    let outcomes = run_batch(&model, &spec, &progress);
+    let wall = started.elapsed().as_secs_f64();
+    let mut reports = Vec::new();
+    for (i, o) in outcomes.into_iter().enumerate() {
+        let o = o.map_err(|e| CliError::Usage {
+            flag: "--scene".into(),
+            problem: e.to_string(),
+        })?;
+        let dir = args.out.join(format!("trial_{i:03}"));
+        write_trial(&dir, &o.report, &o.weights, &o.velocities, &o.frames).map_err(|e| {
+            CliError::Usage {
+                flag: "--out".into(),
+                problem: format!("{}: {e}", dir.display()),
+            }
+        })?;
+        reports.push(o.report);
+    }
+    let summary = summarize(&scenario.name, &reports);
+    let io = |e: std::io::Error| CliError::Usage {
+        flag: "--out".into(),
+        problem: format!("{}: {e}", args.out.display()),
+    };
+    std::fs::create_dir_all(&args.out).map_err(io)?;
+    let json = serde_json::to_string_pretty(&summary).map_err(|e| io(std::io::Error::other(e)))?;
+    std::fs::write(args.out.join("summary.json"), json).map_err(io)?;
+    // Wall time per trial with `jobs` in parallel: total wall time x jobs / n.
+    let per_trial = wall * args.jobs.max(1) as f64 / args.n.max(1) as f64;
+    let text = table(&summary, per_trial);
+    std::fs::write(args.out.join("summary.txt"), &text).map_err(io)?;
+    print!("{text}");
     Ok(())
 }

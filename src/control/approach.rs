@@ -13,6 +13,9 @@ use crate::kinematics::{
 };
 use crate::model::{CameraIntrinsics, RobotModel, ARM_DOF};
 
+/// Largest arm weight while the potential field steers the chair away from the goal.
+const AVOIDANCE_ARM_WEIGHT: f64 = 1.0;
+
 /// Tuning of the approach.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ApproachParams {
@@ -24,6 +27,9 @@ pub struct ApproachParams {
     pub k_distance: f64,
     /// Turn rate per radian of heading error (1/s).
     pub k_heading: f64,
+    /// Largest chair turn rate the approach asks for (rad/s): the arm reaches a metre ahead,
+    /// and turning faster sweeps the camera off the goal quicker than the arm can follow.
+    pub max_turn_rad_s: f64,
     /// Vertical speed per unit of normalized vertical image error and metre of distance (1/s).
     pub k_vertical: f64,
     /// Turn rate per radian of pitch or roll away from level (1/s).
@@ -41,6 +47,7 @@ impl Default for ApproachParams {
             max_speed_m_s: 0.3,
             k_distance: 0.4,
             k_heading: 0.8,
+            max_turn_rad_s: 0.15,
             k_vertical: 0.5,
             k_level: 1.0,
             gains: ApproachGains::default(),
@@ -150,7 +157,7 @@ pub fn approach_step(
         (0.0, 0.0)
     } else {
         (
-            p.k_heading * wrap_angle(heading),
+            (p.k_heading * wrap_angle(heading)).clamp(-p.max_turn_rad_s, p.max_turn_rad_s),
             p.k_heading * wrap_angle(goal_heading - camera_heading),
         )
     };
@@ -176,7 +183,12 @@ pub fn approach_step(
     };
     let w_x = chair_translation_weight(input.initial_distance_m, z, p.gains.lambda_x);
     let w_phi = chair_rotation_weight(e_x_max, e_x, p.gains.lambda_phi);
-    let w_arm = arm_weight(z, p.gains.lambda_arm);
+    let mut w_arm = arm_weight(z, p.gains.lambda_arm);
+    if heading != goal_heading {
+        // Steering around an obstacle: the arm is freed so it can keep the camera on the goal
+        // while the chair heads elsewhere (otherwise the track is lost, thesis 3.4).
+        w_arm = w_arm.min(AVOIDANCE_ARM_WEIGHT);
+    }
     let user = UserWeights {
         arm: [w_arm; ARM_DOF],
         chair_linear: w_x,

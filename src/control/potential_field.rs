@@ -59,9 +59,11 @@ pub fn repulsion(distance_m: Option<f64>, p: &FieldParams) -> f64 {
     }
 }
 
-/// Repulsion of every zone: each zone takes that of the sensor beam nearest its centre.
+/// Repulsion of every zone: each zone takes that of the sensor beam nearest its centre, and then
+/// the largest of its own and its two neighbours', because the chair (0.64 m wide) is wider
+/// than one zone's sector near it: heading along a zone beside an obstacle still hits it.
 pub fn zone_repulsions(readings: &[RangeReading], p: &FieldParams) -> [f64; ZONES] {
-    std::array::from_fn(|i| {
+    let own: [f64; ZONES] = std::array::from_fn(|i| {
         let h = zone_heading(i);
         readings
             .iter()
@@ -71,6 +73,11 @@ pub fn zone_repulsions(readings: &[RangeReading], p: &FieldParams) -> [f64; ZONE
                 da.total_cmp(&db)
             })
             .map_or(0.0, |r| repulsion(r.distance_m, p))
+    });
+    std::array::from_fn(|i| {
+        let lo = i.saturating_sub(1);
+        let hi = (i + 1).min(ZONES - 1);
+        own[lo..=hi].iter().copied().fold(0.0, f64::max)
     })
 }
 

@@ -106,6 +106,9 @@ const NO_FEATURES_TIMEOUT_S: f64 = 2.0;
 const PADDLES_STOPPED_M: f64 = 2e-4;
 /// An opening below this after closing means the paddles closed on nothing (m).
 const MISSED_GRASP_M: f64 = 0.008;
+/// A platform reading nearer than this (m) is remembered through a following "nothing in
+/// range" reading (the Sharp fold-back).
+const NEAR_M: f64 = 0.2;
 /// Standoff of the first IBVS stage behind the grasp pose (m).
 const PRE_GRASP_STANDOFF_M: f64 = 0.08;
 /// The object stands upright and the approach is level: IBVS servos the translations and the
@@ -141,6 +144,8 @@ pub struct TaskMachine {
     ibvs_error: Option<f64>,
     /// True while servoing to the pre-grasp standoff, false for the final approach.
     pre_grasp: bool,
+    /// Per IR sensor: the last distance below `NEAR_M` (m), kept through fold-back readings.
+    near_memory: Vec<Option<f64>>,
     last_opening_m: f64,
     phase_start_t: f64,
     lift_target: Option<Isometry3<f64>>,
@@ -189,6 +194,7 @@ impl TaskMachine {
             grasp_frames: 0,
             ibvs_error: None,
             pre_grasp: true,
+            near_memory: Vec::new(),
             last_opening_m: f64::INFINITY,
             phase_start_t: 0.0,
             lift_target: None,
@@ -282,23 +288,37 @@ impl TaskMachine {
         obs.ir_volts.get(i).copied()
     }
 
-    fn platform_readings(model: &RobotModel, obs: &Observation) -> Vec<RangeReading> {
-        model
-            .sensors
-            .ir
-            .iter()
-            .zip(&obs.ir_volts)
-            .filter_map(|(spec, volts)| {
-                let mount = model.mount(&spec.link)?;
-                (mount.body == model.root_link).then(|| {
-                    let beam = mount.offset.rotation * Vector3::x();
-                    RangeReading {
-                        heading_rad: beam.y.atan2(beam.x),
-                        distance_m: IrSensorModel::new(&spec.model).distance_m(*volts),
-                    }
-                })
-            })
-            .collect()
+    /// The platform sensors' readings as distances, with the fold-back guard: a Sharp sensor
+    /// that was seeing an obstacle closer than `NEAR_M` and then reads "nothing" has almost
+    /// certainly come closer still (below ~7 cm the output folds back and at contact it reads
+    /// like empty space), so the near distance is kept until a valid reading replaces it.
+    fn platform_readings(&mut self, model: &RobotModel, obs: &Observation) -> Vec<RangeReading> {
+        let mut readings = Vec::new();
+        for (i, (spec, volts)) in model.sensors.ir.iter().zip(&obs.ir_volts).enumerate() {
+            let Some(mount) = model.mount(&spec.link) else {
+                continue;
+            };
+            if mount.body != model.root_link {
+                continue;
+            }
+            let beam = mount.offset.rotation * Vector3::x();
+            let measured = IrSensorModel::new(&spec.model).distance_m(*volts);
+            if self.near_memory.len() <= i {
+                self.near_memory.resize(i + 1, None);
+            }
+            let distance = match (measured, self.near_memory[i]) {
+                (Some(d), _) => {
+                    self.near_memory[i] = (d < NEAR_M).then_some(d);
+                    Some(d)
+                }
+                (None, remembered) => remembered,
+            };
+            readings.push(RangeReading {
+                heading_rad: beam.y.atan2(beam.x),
+                distance_m: distance,
+            });
+        }
+        readings
     }
 
     fn approach(&mut self, model: &RobotModel, obs: &Observation) -> Command {
@@ -352,7 +372,7 @@ impl TaskMachine {
             self.begin_grasp(obs.t_s);
             return Command::stop();
         }
-        let platform = Self::platform_readings(model, obs);
+        let platform = self.platform_readings(model, obs);
         let input = ApproachInput {
             q: &obs.arm_q_rad,
             centroid_px: centroid,

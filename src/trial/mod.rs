@@ -1,5 +1,6 @@
 //! Automated go-to-and-pick-up trials: the runner, the scripted operator, reports.
 
+pub mod batch;
 pub mod grasp_plan;
 pub mod operator;
 pub mod report;
