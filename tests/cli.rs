@@ -195,3 +195,53 @@ position_m = [2.0, 0.0, 0.0]
         "{err}"
     );
 }
+
+#[test]
+fn render_writes_a_colour_and_a_depth_png_of_the_requested_size() {
+    let dir = std::env::temp_dir().join(format!("wmra-cli-render-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let (rgb, depth) = (dir.join("frame.png"), dir.join("depth.png"));
+    let (code, _, err) = wmra(&[
+        "render",
+        "--scene",
+        "scenes/kitchen.toml",
+        "--out",
+        rgb.to_str().unwrap(),
+        "--width",
+        "250",
+        "--height",
+        "180",
+        "--depth",
+        depth.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let img = image::open(&rgb).unwrap();
+    assert_eq!((img.width(), img.height()), (250, 180));
+    let d = image::open(&depth).unwrap().into_luma16();
+    assert!(d.pixels().any(|p| p.0[0] > 0), "depth image is empty");
+}
+
+#[test]
+fn enroll_renders_a_goal_image_and_names_an_unknown_object() {
+    let dir = std::env::temp_dir().join(format!("wmra-cli-enroll-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let out = dir.join("cereal.png");
+    let (code, stdout, err) = wmra(&[
+        "enroll",
+        "--object",
+        "cereal",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        out.exists() && stdout.contains("SIFT keypoints"),
+        "{stdout}"
+    );
+    let (code, _, err) = wmra(&["enroll", "--object", "mug", "--out", out.to_str().unwrap()]);
+    assert_eq!(code, 1);
+    assert!(
+        err.contains("--object") && err.contains("mug") && err.contains("cereal"),
+        "{err}"
+    );
+}

@@ -3,6 +3,7 @@
 mod check;
 mod kinematics;
 mod list;
+mod render;
 mod sim;
 mod trial;
 
@@ -102,6 +103,24 @@ pub enum Command {
         #[command(flatten)]
         args: trial::TrialArgs,
     },
+    /// Render the eye-in-hand camera at the scenario's start (colour, optionally depth).
+    Render {
+        /// Robot description.
+        #[command(flatten)]
+        model: ModelArgs,
+        /// What to render.
+        #[command(flatten)]
+        args: render::RenderArgs,
+    },
+    /// Render an object's goal image from its grasp pose.
+    Enroll {
+        /// Robot description.
+        #[command(flatten)]
+        model: ModelArgs,
+        /// What to enroll.
+        #[command(flatten)]
+        args: render::EnrollArgs,
+    },
     /// Run a batch of trials in parallel and summarize them beside the thesis's results.
     Trials {
         /// Robot description.
@@ -121,5 +140,7 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
         Command::Sim { model, args } => sim::run(model.load()?, &args),
         Command::Trial { model, args } => trial::run(model.load()?, &args),
         Command::Trials { model, args } => trial::run_batch_cli(model.load()?, &args),
+        Command::Render { model, args } => render::render(model.load()?, &args),
+        Command::Enroll { model, args } => render::enroll(model.load()?, &args),
     }
 }

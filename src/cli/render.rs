@@ -1,0 +1,177 @@
+//! `wmra render` and `wmra enroll`: camera images of a scenario at its start.
+
+use std::path::PathBuf;
+
+use super::CliError;
+use crate::backend::sim::render::{
+    render_world, save_depth_png, save_png, CameraView, RenderScene, Renderer,
+};
+use crate::backend::sim::scene::Scenario;
+use crate::backend::sim::SimWorld;
+use crate::model::RobotModel;
+use crate::trial::grasp_plan::grasp_plan;
+use crate::vision::GoalImage;
+
+/// Arguments of `wmra render`.
+#[derive(Debug, clap::Args)]
+pub struct RenderArgs {
+    /// Scenario file.
+    #[arg(long, default_value = concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/kitchen.toml"))]
+    pub scene: PathBuf,
+    /// Colour image to write (PNG).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Which camera: the eye-in-hand C910 (the Bumblebee2 stereo pair is not modelled yet).
+    #[arg(long, default_value = "eye", value_parser = ["eye"])]
+    pub camera: String,
+    /// Image width (px) [default: the camera's native width].
+    #[arg(long)]
+    pub width: Option<u32>,
+    /// Image height (px) [default: the camera's native height].
+    #[arg(long)]
+    pub height: Option<u32>,
+    /// Also write the depth image (16-bit PNG, millimetres along the optical axis).
+    #[arg(long)]
+    pub depth: Option<PathBuf>,
+}
+
+/// Arguments of `wmra enroll`.
+#[derive(Debug, clap::Args)]
+pub struct EnrollArgs {
+    /// Scenario file.
+    #[arg(long, default_value = concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/kitchen.toml"))]
+    pub scene: PathBuf,
+    /// The graspable object's id.
+    #[arg(long)]
+    pub object: String,
+    /// Goal image to write (PNG).
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+fn failure(flag: &str, e: impl std::fmt::Display) -> CliError {
+    CliError::Usage {
+        flag: flag.into(),
+        problem: e.to_string(),
+    }
+}
+
+struct Setup {
+    scenario: Scenario,
+    world: SimWorld,
+    renderer: Renderer,
+    scene: RenderScene,
+}
+
+fn setup(model: &RobotModel, scene: &PathBuf) -> Result<Setup, CliError> {
+    let scenario = Scenario::load(scene)?;
+    let base_dir = scene.parent().map(PathBuf::from).unwrap_or_default();
+    let world = SimWorld::new(model, &scenario)?;
+    let renderer = Renderer::new().map_err(|e| failure("--scene", e))?;
+    let scene = RenderScene::new(&renderer, model, &scenario, &base_dir)
+        .map_err(|e| failure("--scene", e))?;
+    Ok(Setup {
+        scenario,
+        world,
+        renderer,
+        scene,
+    })
+}
+
+/// Renders the eye-in-hand camera at the scenario's start.
+pub fn render(model: RobotModel, args: &RenderArgs) -> Result<(), CliError> {
+    let mut s = setup(&model, &args.scene)?;
+    let intrinsics = model
+        .sensors
+        .camera("camera_optical")
+        .ok_or_else(|| failure("--sensors", "no camera on camera_optical"))?
+        .intrinsics;
+    let pose = s
+        .world
+        .frame_pose(&model, "camera_optical")
+        .ok_or_else(|| failure("--urdf", "camera_optical has no pose"))?;
+    let view = CameraView {
+        pose_in_world: pose,
+        intrinsics,
+        width_px: args.width.unwrap_or(intrinsics.width_px),
+        height_px: args.height.unwrap_or(intrinsics.height_px),
+    };
+    let frame = render_world(
+        &mut s.renderer,
+        &s.scene,
+        &s.world,
+        &model,
+        &s.scenario,
+        &view,
+    )
+    .map_err(|e| failure("--width", e))?;
+    save_png(&frame, &args.out).map_err(|e| failure("--out", e))?;
+    if let Some(depth) = &args.depth {
+        save_depth_png(&frame, depth).map_err(|e| failure("--depth", e))?;
+    }
+    println!(
+        "{}: {}x{} from camera_optical ({})",
+        args.out.display(),
+        frame.width_px,
+        frame.height_px,
+        s.renderer.adapter_info()
+    );
+    Ok(())
+}
+
+/// Renders the goal image of an object from its grasp pose (as the thesis enrolled each
+/// object), reporting its SIFT keypoints.
+pub fn enroll(model: RobotModel, args: &EnrollArgs) -> Result<(), CliError> {
+    let mut s = setup(&model, &args.scene)?;
+    let object = s
+        .scenario
+        .objects
+        .iter()
+        .find(|o| o.id == args.object)
+        .cloned()
+        .ok_or_else(|| {
+            let ids: Vec<&str> = s.scenario.objects.iter().map(|o| o.id.as_str()).collect();
+            failure(
+                "--object",
+                format!("no object `{}` in the scene (ids: {ids:?})", args.object),
+            )
+        })?;
+    let pose = object.pose();
+    let start = [s.scenario.start.x_m, s.scenario.start.y_m];
+    let plan = grasp_plan(&model, &object, &pose, start).map_err(|e| failure("--object", e))?;
+    let intrinsics = model
+        .sensors
+        .camera("camera_optical")
+        .ok_or_else(|| failure("--sensors", "no camera on camera_optical"))?
+        .intrinsics;
+    let view = CameraView {
+        pose_in_world: plan.camera_in_world,
+        intrinsics,
+        width_px: 320,
+        height_px: 240,
+    };
+    let frame = render_world(
+        &mut s.renderer,
+        &s.scene,
+        &s.world,
+        &model,
+        &s.scenario,
+        &view,
+    )
+    .map_err(|e| failure("--object", e))?;
+    save_png(&frame, &args.out).map_err(|e| failure("--out", e))?;
+    let goal = GoalImage::from_frame(&crate::backend::CameraFrame {
+        t_s: 0.0,
+        width_px: frame.width_px,
+        height_px: frame.height_px,
+        rgb: frame.rgb,
+    })
+    .map_err(|e| failure("--object", e))?;
+    println!(
+        "{}: goal image of `{}` at its grasp pose, {} SIFT keypoints at 320x240",
+        args.out.display(),
+        args.object,
+        goal.keypoint_count()
+    );
+    Ok(())
+}
