@@ -63,7 +63,7 @@ struct Setup {
     scene: RenderScene,
 }
 
-fn setup(model: &RobotModel, scene: &PathBuf) -> Result<Setup, CliError> {
+fn setup(model: &RobotModel, scene: &std::path::Path) -> Result<Setup, CliError> {
     let scenario = Scenario::load(scene)?;
     let base_dir = scene.parent().map(PathBuf::from).unwrap_or_default();
     let world = SimWorld::new(model, &scenario)?;
