@@ -195,11 +195,7 @@ fn wln_stays_bounded_at_a_singular_configuration() {
     let q = [0.0; 7];
     let ja = arm_jacobian(&m.arm, &q);
     assert!(manipulability(&ja) < 1e-9, "q = 0 should be singular");
-    let locked_chair = UserWeights {
-        chair_linear: f64::INFINITY,
-        chair_angular: f64::INFINITY,
-        ..UserWeights::default()
-    };
+    let locked_chair = UserWeights::arm_only();
     // Ask for motion along the stretched arm: unreachable for the arm alone.
     let twist = Twist::new(0.0, 0.1, 0.0, 0.0, 0.0, 0.0);
     let sol = solve_wln(&m, &q, &twist, &locked_chair, &SrParams::default());
@@ -242,11 +238,7 @@ fn infinite_user_weights_lock_the_chair() {
     let m = model();
     let q = [90.0f64, 90.0, 0.0, 90.0, 90.0, 60.0, 0.0].map(f64::to_radians);
     let twist = Twist::new(0.1, 0.0, 0.0, 0.0, 0.0, 0.0);
-    let arm_only = UserWeights {
-        chair_linear: f64::INFINITY,
-        chair_angular: f64::INFINITY,
-        ..UserWeights::default()
-    };
+    let arm_only = UserWeights::arm_only();
     let sol = solve_wln(&m, &q, &twist, &arm_only, &SrParams::default());
     assert_eq!((sol.rates[7], sol.rates[8]), (0.0, 0.0));
     // A heavy arm weight moves the work to the chair instead.

@@ -181,11 +181,7 @@ yaw_rad = {yaw}
         "paddles stopped at {opening} m on a 6 cm box"
     );
     // Lift 10 cm with the arm alone, resolved-rate through the WLN solver.
-    let arm_only = UserWeights {
-        chair_linear: f64::INFINITY,
-        chair_angular: f64::INFINITY,
-        ..UserWeights::default()
-    };
+    let arm_only = UserWeights::arm_only();
     let mut q = obs.last().unwrap().arm_q_rad;
     for _ in 0..50 {
         let sol = solve_wln(

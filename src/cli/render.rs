@@ -56,6 +56,14 @@ fn failure(flag: &str, e: impl std::fmt::Display) -> CliError {
     }
 }
 
+fn eye_intrinsics(model: &RobotModel) -> Result<crate::model::CameraIntrinsics, CliError> {
+    model
+        .sensors
+        .camera("camera_optical")
+        .map(|c| c.intrinsics)
+        .ok_or_else(|| failure("--sensors", "no camera on camera_optical"))
+}
+
 struct Setup {
     scenario: Scenario,
     world: SimWorld,
@@ -81,11 +89,7 @@ fn setup(model: &RobotModel, scene: &std::path::Path) -> Result<Setup, CliError>
 /// Renders the eye-in-hand camera at the scenario's start.
 pub fn render(model: RobotModel, args: &RenderArgs) -> Result<(), CliError> {
     let mut s = setup(&model, &args.scene)?;
-    let intrinsics = model
-        .sensors
-        .camera("camera_optical")
-        .ok_or_else(|| failure("--sensors", "no camera on camera_optical"))?
-        .intrinsics;
+    let intrinsics = eye_intrinsics(&model)?;
     let pose = s
         .world
         .frame_pose(&model, "camera_optical")
@@ -139,11 +143,7 @@ pub fn enroll(model: RobotModel, args: &EnrollArgs) -> Result<(), CliError> {
     let pose = object.pose();
     let start = [s.scenario.start.x_m, s.scenario.start.y_m];
     let plan = grasp_plan(&model, &object, &pose, start).map_err(|e| failure("--object", e))?;
-    let intrinsics = model
-        .sensors
-        .camera("camera_optical")
-        .ok_or_else(|| failure("--sensors", "no camera on camera_optical"))?
-        .intrinsics;
+    let intrinsics = eye_intrinsics(&model)?;
     let view = CameraView {
         pose_in_world: plan.camera_in_world,
         intrinsics,

@@ -28,10 +28,8 @@ pub struct TrialArgs {
     pub distance: String,
 }
 
-/// Runs the trial and prints its outcome.
-pub fn run(model: RobotModel, args: &TrialArgs) -> Result<(), CliError> {
-    let scenario = Scenario::load(&args.scene)?;
-    let base_dir = args.scene.parent().map(PathBuf::from).unwrap_or_default();
+/// The standard trial options with the thesis's camera and the chosen distance estimate.
+fn trial_options(model: &RobotModel, seed: u64, distance: &str) -> Result<TrialOptions, CliError> {
     let camera = model
         .sensors
         .camera("camera_optical")
@@ -40,10 +38,18 @@ pub fn run(model: RobotModel, args: &TrialArgs) -> Result<(), CliError> {
             flag: "--sensors".into(),
             problem: "no camera on camera_optical".into(),
         })?;
-    let mut opts = TrialOptions::standard(args.seed.unwrap_or(scenario.seed), camera);
-    if args.distance == "ir-only" {
+    let mut opts = TrialOptions::standard(seed, camera);
+    if distance == "ir-only" {
         opts.distance_mode = DistanceMode::IrOnly;
     }
+    Ok(opts)
+}
+
+/// Runs the trial and prints its outcome.
+pub fn run(model: RobotModel, args: &TrialArgs) -> Result<(), CliError> {
+    let scenario = Scenario::load(&args.scene)?;
+    let base_dir = args.scene.parent().map(PathBuf::from).unwrap_or_default();
+    let opts = trial_options(&model, args.seed.unwrap_or(scenario.seed), &args.distance)?;
     let outcome = run_trial(&model, &scenario, &base_dir, &opts).map_err(|e| CliError::Usage {
         flag: "--scene".into(),
         problem: e.to_string(),
@@ -107,18 +113,7 @@ pub struct TrialsArgs {
 pub fn run_batch_cli(model: RobotModel, args: &TrialsArgs) -> Result<(), CliError> {
     let scenario = Scenario::load(&args.scene)?;
     let base_dir = args.scene.parent().map(PathBuf::from).unwrap_or_default();
-    let camera = model
-        .sensors
-        .camera("camera_optical")
-        .map(|c| CameraConfig::thesis(&c.intrinsics))
-        .ok_or_else(|| CliError::Usage {
-            flag: "--sensors".into(),
-            problem: "no camera on camera_optical".into(),
-        })?;
-    let mut template = TrialOptions::standard(args.seed, camera);
-    if args.distance == "ir-only" {
-        template.distance_mode = DistanceMode::IrOnly;
-    }
+    let template = trial_options(&model, args.seed, &args.distance)?;
     let started = std::time::Instant::now();
     let progress = |k: usize, n: usize, r: &Result<_, _>| match r {
         Ok(o) => {

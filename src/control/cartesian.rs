@@ -60,11 +60,7 @@ pub fn move_tool_toward(
     let v = saturate(dp * gains.k_position, gains.max_speed_m_s);
     let w = saturate(dr * gains.k_rotation, gains.max_turn_rad_s);
     let twist = Twist::new(v.x, v.y, v.z, w.x, w.y, w.z);
-    let arm_only = UserWeights {
-        chair_linear: f64::INFINITY,
-        chair_angular: f64::INFINITY,
-        ..UserWeights::default()
-    };
+    let arm_only = UserWeights::arm_only();
     let sol = solve_wln(model, q, &twist, &arm_only, &SrParams::default());
     CartesianStep {
         rates: std::array::from_fn(|i| sol.rates[i]),

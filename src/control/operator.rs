@@ -39,11 +39,7 @@ pub trait Operator {
 /// The command that carries out a jog: the tool twist resolved by the arm alone (weighted
 /// least-norm with the chair locked) plus the chair velocity as given.
 pub fn jog_command(model: &RobotModel, q: &[f64; ARM_DOF], jog: &Jog) -> Command {
-    let arm_only = UserWeights {
-        chair_linear: f64::INFINITY,
-        chair_angular: f64::INFINITY,
-        ..UserWeights::default()
-    };
+    let arm_only = UserWeights::arm_only();
     let sol = solve_wln(
         model,
         q,

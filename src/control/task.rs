@@ -443,11 +443,7 @@ impl TaskMachine {
             };
         };
         self.log_twist(obs.t_s, &twist);
-        let arm_only = UserWeights {
-            chair_linear: f64::INFINITY,
-            chair_angular: f64::INFINITY,
-            ..UserWeights::default()
-        };
+        let arm_only = UserWeights::arm_only();
         let sol = solve_wln(
             model,
             &obs.arm_q_rad,

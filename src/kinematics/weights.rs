@@ -29,6 +29,15 @@ impl Default for UserWeights {
 }
 
 impl UserWeights {
+    /// The arm alone: both chair variables locked (infinite weights), every joint weight 1.
+    pub fn arm_only() -> Self {
+        UserWeights {
+            chair_linear: f64::INFINITY,
+            chair_angular: f64::INFINITY,
+            ..UserWeights::default()
+        }
+    }
+
     /// The 9 weights in system order: w_1..w_7, w_x, w_phi.
     pub fn to_array(&self) -> [f64; SYSTEM_DOF] {
         let mut w = [0.0; SYSTEM_DOF];
