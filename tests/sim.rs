@@ -241,3 +241,34 @@ fn ir_volts_at_known_distances_match_the_sharp_curve_within_the_noise() {
         );
     }
 }
+
+#[test]
+fn camera_noise_follows_the_scenario_and_its_seed() {
+    let camera = wmra::backend::sim::CameraConfig {
+        width_px: 160,
+        height_px: 120,
+        rate_hz: 15.0,
+    };
+    let frame = |sigma: f64| {
+        let s = scene(&format!("[noise]\ncamera_sigma = {sigma}\n"));
+        let mut b = SimBackend::with_camera(
+            RobotModel::load_default().unwrap(),
+            &s,
+            Path::new("."),
+            camera,
+        )
+        .unwrap();
+        b.read().unwrap().camera.expect("a frame at t = 0")
+    };
+    let (clean, noisy, again) = (frame(0.0), frame(0.05), frame(0.05));
+    assert_eq!(noisy, again, "same seed, same noise");
+    let mad = clean
+        .rgb
+        .iter()
+        .zip(&noisy.rgb)
+        .map(|(a, b)| (f64::from(*a) - f64::from(*b)).abs())
+        .sum::<f64>()
+        / clean.rgb.len() as f64;
+    // E|N(0, s)| = s sqrt(2 / pi): 0.05 * 255 * 0.80 = 10.2 (less where clipped at 0 or 255).
+    assert!(mad > 6.0 && mad < 11.0, "mean absolute noise {mad}");
+}

@@ -3,11 +3,18 @@
 
 use std::path::Path;
 
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, Normal};
+
 use super::render::{render_world, CameraView, RenderScene, Renderer};
 use super::scene::Scenario;
 use super::world::SimWorld;
 use crate::backend::{BackendError, CameraFrame};
 use crate::model::{CameraIntrinsics, RobotModel};
+
+/// Mixed into the scenario seed for the camera's noise stream.
+const CAMERA_NOISE_STREAM: u64 = 0xC4_3E_5A_11;
 
 /// Resolution and rate of the simulated camera.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -40,6 +47,9 @@ pub struct SimCamera {
     config: CameraConfig,
     next_frame_t: f64,
     pending: Option<CameraFrame>,
+    /// Sensor noise: per-pixel Gaussian, sigma on a 0..1 intensity scale (scenario `noise`).
+    noise_sigma: f64,
+    rng: ChaCha8Rng,
 }
 
 fn camera_error(message: impl std::fmt::Display) -> BackendError {
@@ -72,6 +82,9 @@ impl SimCamera {
             config,
             next_frame_t: 0.0,
             pending: None,
+            noise_sigma: scenario.noise.camera_sigma,
+            // Its own stream, so camera noise does not shift the IR noise of the same seed.
+            rng: ChaCha8Rng::seed_from_u64(scenario.seed ^ CAMERA_NOISE_STREAM),
         })
     }
 
@@ -82,9 +95,24 @@ impl SimCamera {
             return Ok(());
         }
         self.next_frame_t += 1.0 / self.config.rate_hz;
-        let frame = self.render(model, world)?;
+        let mut frame = self.render(model, world)?;
+        self.add_noise(&mut frame);
         self.pending = Some(frame);
         Ok(())
+    }
+
+    /// Adds the scenario's per-pixel Gaussian sensor noise (none when sigma is 0).
+    fn add_noise(&mut self, frame: &mut CameraFrame) {
+        if self.noise_sigma <= 0.0 {
+            return;
+        }
+        let Ok(normal) = Normal::new(0.0, self.noise_sigma * 255.0) else {
+            return;
+        };
+        for byte in &mut frame.rgb {
+            let v = f64::from(*byte) + normal.sample(&mut self.rng);
+            *byte = v.round().clamp(0.0, 255.0) as u8;
+        }
     }
 
     /// Renders the camera's view of `world` now.
