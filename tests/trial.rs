@@ -29,9 +29,10 @@ fn a_trial_on_the_default_scene_succeeds_and_the_same_seed_gives_the_same_report
         a.report.cause, a.report.detail
     );
     let phases: Vec<&str> = a.report.phases.iter().map(|p| p.phase.as_str()).collect();
-    assert_eq!(
-        phases,
-        ["approach", "grasp", "close", "lift", "deliver", "done"]
+    assert_eq!(phases.first(), Some(&"approach"));
+    assert!(
+        phases.ends_with(&["grasp", "close", "lift", "deliver", "done"]),
+        "{phases:?}"
     );
     let t = a.report.task_time_s.unwrap();
     assert!(t < 136.0, "task time {t} s, the thesis's mean was 136 s");

@@ -13,6 +13,8 @@ use crate::kinematics::{
 };
 use crate::model::{CameraIntrinsics, RobotModel, ARM_DOF};
 
+/// Half-height fraction around the image centre within which the goal's row is left alone.
+const VERTICAL_DEAD_BAND: f64 = 0.4;
 /// Largest arm weight while the potential field steers the chair away from the goal.
 const AVOIDANCE_ARM_WEIGHT: f64 = 1.0;
 
@@ -149,7 +151,16 @@ pub fn approach_step(
     };
     let z = input.distance_m;
     let speed = (p.k_distance * (z - p.grasp_distance_m)).clamp(0.0, p.max_speed_m_s) * clearance;
-    let vertical = -p.k_vertical * (v - k.cy_px) / k.fy_px * z;
+    // Vertical centring only keeps the goal in view (a dead band of +/- VERTICAL_DEAD_BAND of
+    // the half height): centring it exactly would lower the paddles 8.5 cm below the camera's
+    // line of sight, into the goal's support. The grasp's IBVS sets the final height.
+    let band = VERTICAL_DEAD_BAND * k.cy_px;
+    let excess = (v - k.cy_px).abs() - band;
+    let vertical = if excess > 0.0 {
+        -p.k_vertical * (v - k.cy_px).signum() * excess / k.fy_px * z
+    } else {
+        0.0
+    };
     // The chair turns toward the chosen heading (the goal's, or a free zone's) while the
     // camera keeps turning toward the goal: the arm makes up the difference, so steering around
     // an obstacle does not lose the track.

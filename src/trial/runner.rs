@@ -77,6 +77,8 @@ pub enum TrialError {
     NoGoal,
 }
 
+/// The links that may touch the goal object: the paddles and the gripper body on the last link.
+const GRIPPER_LINKS: [&str; 3] = ["gripper_left_paddle", "gripper_right_paddle", "arm_link_7"];
 /// How long the scripted operator may teleoperate in all to bring the goal into view (s).
 const MAX_TELEOP_S: f64 = 30.0;
 /// How long the object must stay held at the delivery pose before the trial counts (s).
@@ -234,6 +236,18 @@ pub fn run_trial(
         }
         if let Err(e) = robot.write(&command) {
             failure = Some((FailureCause::Fault, e.to_string()));
+            break;
+        }
+        let world = robot.inner().world();
+        if let Some((link, what)) = world
+            .robot_contacts()
+            .into_iter()
+            .find(|(link, what)| !(what == &goal.id && GRIPPER_LINKS.contains(&link.as_str())))
+        {
+            failure = Some((
+                FailureCause::Collision,
+                format!("{link} hit {what} at {t:.2} s"),
+            ));
             break;
         }
         if *task.phase() == Phase::Done {

@@ -88,6 +88,10 @@ pub struct SimWorld {
     /// The rigid body of every URDF link that has one, by link name.
     link_bodies: Vec<(String, RigidBodyHandle)>,
     objects: Vec<(String, RigidBodyHandle)>,
+    /// Every robot collider and the link it belongs to.
+    robot_colliders: Vec<(ColliderHandle, String)>,
+    /// Every world collider but the floor (furniture parts, walls, obstacles, objects) and its id.
+    world_colliders: Vec<(ColliderHandle, String)>,
     drive: ChairDrive,
     joystick: JoystickCalibration,
     chair: crate::model::ChairGeometry,
@@ -144,14 +148,16 @@ impl SimWorld {
                 .collision_groups(floor_groups),
             Some(floor),
         );
+        let mut world_colliders = Vec::new();
         for b in scenario.static_boxes() {
             let body = physics.insert_body(RigidBodyBuilder::fixed().pose(to_pose(&b.pose)));
             let h = b.half_extents_m;
-            physics.insert_collider(
+            let collider = physics.insert_collider(
                 ColliderBuilder::cuboid(h.x as f32, h.y as f32, h.z as f32)
                     .collision_groups(world_groups),
                 Some(body),
             );
+            world_colliders.push((collider, b.id.clone()));
         }
         let mut objects = Vec::new();
         for o in &scenario.objects {
@@ -172,13 +178,14 @@ impl SimWorld {
                         .rotation(Vector::new(std::f32::consts::FRAC_PI_2, 0.0, 0.0))
                 }
             };
-            physics.insert_collider(
+            let handle = physics.insert_collider(
                 collider
                     .mass(o.mass_kg as f32)
                     .friction(o.friction as f32)
                     .collision_groups(world_groups),
                 Some(body),
             );
+            world_colliders.push((handle, o.id.clone()));
             objects.push((o.id.clone(), body));
         }
 
@@ -214,6 +221,7 @@ impl SimWorld {
         let contact_groups =
             InteractionGroups::new(ROBOT_GROUP, FLOOR_GROUP, InteractionTestMode::And);
         let mut body_of_link = std::collections::HashMap::new();
+        let mut robot_colliders = Vec::new();
         for (k, link) in handles.links.iter().enumerate() {
             let name = model.urdf.links[link_index[k]].name.as_str();
             body_of_link.insert(name, link.body);
@@ -227,6 +235,7 @@ impl SimWorld {
                 0.5
             };
             for c in &link.colliders {
+                robot_colliders.push((c.handle, name.to_string()));
                 if let Some(col) = physics.colliders.get_mut(c.handle) {
                     col.set_collision_groups(robot_groups);
                     col.set_friction(friction);
@@ -310,6 +319,8 @@ impl SimWorld {
                 .map(|(k, v)| (k.to_string(), *v))
                 .collect(),
             objects,
+            robot_colliders,
+            world_colliders,
             drive: ChairDrive::new(JoystickCalibration::default(), ChairDriveLimits::default()),
             joystick: JoystickCalibration::default(),
             chair: model.chair,
@@ -484,6 +495,31 @@ impl SimWorld {
         };
         let (_, h) = self.link_bodies.iter().find(|(name, _)| name == link)?;
         Some(self.body_pose(*h) * offset)
+    }
+
+    /// Ground truth: the robot's links touching the world now, as (link, world id) pairs
+    /// (furniture parts are named `<furniture>/<part>`; the floor is not counted).
+    pub fn robot_contacts(&self) -> Vec<(String, String)> {
+        let mut out = Vec::new();
+        for pair in self.physics.narrow_phase.contact_pairs() {
+            if !pair.has_any_active_contact() {
+                continue;
+            }
+            let name = |list: &[(ColliderHandle, String)], h| {
+                list.iter().find(|(c, _)| *c == h).map(|(_, n)| n.clone())
+            };
+            let (a, b) = (pair.collider1, pair.collider2);
+            let found = match (
+                name(&self.robot_colliders, a),
+                name(&self.world_colliders, b),
+            ) {
+                (Some(link), Some(what)) => Some((link, what)),
+                _ => name(&self.robot_colliders, b).zip(name(&self.world_colliders, a)),
+            };
+            out.extend(found);
+        }
+        out.sort();
+        out
     }
 
     fn body_pose(&self, h: RigidBodyHandle) -> Isometry3<f64> {
