@@ -226,7 +226,6 @@ impl IbvsController {
         }
     }
 
-    /// Forgets the convergence history (call when a new grasp starts).
     /// The same controller servoing only the camera twist components marked true.
     pub fn with_axes(mut self, axes: [bool; 6]) -> IbvsController {
         self.axes = axes;

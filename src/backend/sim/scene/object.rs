@@ -72,7 +72,7 @@ pub enum ObjectShape {
 
 /// What the camera sees on an object. In TOML a one-key inline table:
 /// `texture = { pattern = 7 }` (a procedural pattern from that seed) or
-/// `texture = { file = "textures/cereal.png" }` (an image, path relative to the crate root).
+/// `texture = { file = "textures/cereal.png" }` (an image, path relative to the scenario file's directory).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(from = "TextureToml", into = "TextureToml")]
 pub enum Texture {
@@ -83,7 +83,7 @@ pub enum Texture {
     },
     /// An image file.
     File {
-        /// Path of the image, relative to the crate root.
+        /// Path of the image, relative to the scenario file's directory.
         path: String,
     },
 }
