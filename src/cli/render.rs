@@ -4,7 +4,7 @@ use std::path::PathBuf;
 
 use super::CliError;
 use crate::backend::sim::render::{
-    render_world, save_depth_png, save_png, CameraView, RenderScene, Renderer,
+    render_world, save_depth_png, save_png, CameraView, RenderScene, RenderedFrame, Renderer,
 };
 use crate::backend::sim::scene::Scenario;
 use crate::backend::sim::SimWorld;
@@ -71,6 +71,26 @@ struct Setup {
     scene: RenderScene,
 }
 
+impl Setup {
+    /// Renders `view` of the world at the start; a failure is reported against `flag`.
+    fn render(
+        &mut self,
+        model: &RobotModel,
+        view: &CameraView,
+        flag: &str,
+    ) -> Result<RenderedFrame, CliError> {
+        render_world(
+            &mut self.renderer,
+            &self.scene,
+            &self.world,
+            model,
+            &self.scenario,
+            view,
+        )
+        .map_err(|e| failure(flag, e))
+    }
+}
+
 fn setup(model: &RobotModel, scene: &std::path::Path) -> Result<Setup, CliError> {
     let scenario = Scenario::load(scene)?;
     let base_dir = scene.parent().map(PathBuf::from).unwrap_or_default();
@@ -100,15 +120,7 @@ pub fn render(model: RobotModel, args: &RenderArgs) -> Result<(), CliError> {
         width_px: args.width.unwrap_or(intrinsics.width_px),
         height_px: args.height.unwrap_or(intrinsics.height_px),
     };
-    let frame = render_world(
-        &mut s.renderer,
-        &s.scene,
-        &s.world,
-        &model,
-        &s.scenario,
-        &view,
-    )
-    .map_err(|e| failure("--width", e))?;
+    let frame = s.render(&model, &view, "--width")?;
     save_png(&frame, &args.out).map_err(|e| failure("--out", e))?;
     if let Some(depth) = &args.depth {
         save_depth_png(&frame, depth).map_err(|e| failure("--depth", e))?;
@@ -150,15 +162,7 @@ pub fn enroll(model: RobotModel, args: &EnrollArgs) -> Result<(), CliError> {
         width_px: 320,
         height_px: 240,
     };
-    let frame = render_world(
-        &mut s.renderer,
-        &s.scene,
-        &s.world,
-        &model,
-        &s.scenario,
-        &view,
-    )
-    .map_err(|e| failure("--object", e))?;
+    let frame = s.render(&model, &view, "--object")?;
     save_png(&frame, &args.out).map_err(|e| failure("--out", e))?;
     let goal = GoalImage::from_frame(&crate::backend::CameraFrame {
         t_s: 0.0,
