@@ -8,9 +8,7 @@ use super::potential_field::{steer, zone_repulsions, FieldParams, RangeReading, 
 use super::weights::{
     arm_weight, chair_rotation_weight, chair_translation_weight, image_error_x, ApproachGains,
 };
-use crate::kinematics::{
-    arm_frames, chair_columns, solve_wln, tool_pose, SrParams, Twist, UserWeights,
-};
+use crate::kinematics::{chair_columns, solve_wln, tool_pose, SrParams, Twist, UserWeights};
 use crate::model::{CameraIntrinsics, RobotModel, ARM_DOF};
 
 /// Half-height fraction around the image centre within which the goal's row is left alone.
@@ -88,12 +86,12 @@ pub struct ApproachOutput {
     pub steering: Steering,
 }
 
-/// Pose of the camera's optical frame in the arm-base frame at `q`.
-pub fn camera_in_arm_base(model: &RobotModel, q: &[f64; ARM_DOF]) -> Option<Isometry3<f64>> {
+/// Pose of the camera's optical frame in the `tool` frame, when the camera rides on the last arm
+/// link (the eye-in-hand camera).
+pub fn camera_in_tool(model: &RobotModel) -> Option<Isometry3<f64>> {
     let mount = model.mount("camera_optical")?;
-    let frames = arm_frames(&model.arm, q);
-    let last = frames.links[ARM_DOF - 1];
-    (mount.body == model.arm.joints[ARM_DOF - 1].child).then(|| last * mount.offset)
+    (mount.body == model.arm.joints[ARM_DOF - 1].child)
+        .then(|| model.arm.tool_in_last.inverse() * mount.offset)
 }
 
 /// Angular velocity (arm-base frame, rad/s) that turns a tool with orientation `r` back to
@@ -115,17 +113,14 @@ fn wrap_angle(a: f64) -> f64 {
     a - two_pi * ((a + std::f64::consts::PI) / two_pi).floor()
 }
 
-fn frames_tool(model: &RobotModel, q: &[f64; ARM_DOF]) -> Vector3<f64> {
-    tool_pose(&model.arm, q).translation.vector
-}
-
 /// One approach cycle; `None` if the model has no eye-in-hand camera on the last arm link.
 pub fn approach_step(
     model: &RobotModel,
     input: &ApproachInput,
     p: &ApproachParams,
 ) -> Option<ApproachOutput> {
-    let cam = camera_in_arm_base(model, input.q)?;
+    let tool_pose = tool_pose(&model.arm, input.q);
+    let cam = tool_pose * camera_in_tool(model)?;
     let k = input.intrinsics;
     let [u, v] = input.centroid_px;
     let ray = cam.rotation * Vector3::new((u - k.cx_px) / k.fx_px, (v - k.cy_px) / k.fy_px, 1.0);
@@ -176,13 +171,13 @@ pub fn approach_step(
     // tool (eq. 2.1, 2.4-2.6), with the vertical centring only the arm can do and the camera's
     // own turn: far away the cheap chair delivers it, near the goal the arm takes over as its
     // weights fall (eq. 3.1, 3.4).
-    let tool = frames_tool(model, input.q);
+    let tool = tool_pose.translation.vector;
     let mut twist = chair_columns(&model.chair, tool.x, tool.y, 0.0)
         * Vector2::new(speed * heading.cos(), chair_turn);
     twist[2] += vertical;
     // Keep the camera level (pitch and roll back to zero): without this feedback the velocity
     // errors of a long approach add up and the camera ends up looking at the floor.
-    let level = level_correction(&tool_pose(&model.arm, input.q).rotation, p.k_level);
+    let level = level_correction(&tool_pose.rotation, p.k_level);
     twist[3] = level.x;
     twist[4] = level.y;
     twist[5] = camera_turn;

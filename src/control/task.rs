@@ -4,7 +4,7 @@
 
 use nalgebra::{Isometry3, Translation3, Vector3};
 
-use super::approach::{approach_step, ApproachInput, ApproachParams};
+use super::approach::{approach_step, camera_in_tool, ApproachInput, ApproachParams};
 use super::cartesian::{move_tool_toward, CartesianGains};
 use super::distance::{distance_from_size, DistanceEstimator, DistanceMode};
 use super::potential_field::{RangeReading, Steering};
@@ -126,6 +126,18 @@ const SIFT_EVERY_NTH_FRAME: u32 = 3;
 /// Half-size of the CamShift selection window (px, at the frame's resolution).
 const SELECT_HALF_PX: u32 = 12;
 
+/// A platform IR sensor as the controller uses it.
+struct PlatformSensor {
+    /// Index in `Observation::ir_volts`.
+    index: usize,
+    /// Beam heading in base_link (rad).
+    heading_rad: f64,
+    /// Its volts -> metres model.
+    model: IrSensorModel,
+    /// The last distance below `NEAR_M` (m), kept through fold-back readings.
+    near_m: Option<f64>,
+}
+
 /// The controller of the whole task. `update` reads no clock and does no I/O.
 pub struct TaskMachine {
     config: TaskConfig,
@@ -144,8 +156,10 @@ pub struct TaskMachine {
     ibvs_error: Option<f64>,
     /// True while servoing to the pre-grasp standoff, false for the final approach.
     pre_grasp: bool,
-    /// Per IR sensor: the last distance below `NEAR_M` (m), kept through fold-back readings.
-    near_memory: Vec<Option<f64>>,
+    /// Index of the gripper IR sensor in `Observation::ir_volts`.
+    gripper_ir: usize,
+    /// The platform IR sensors (those on the chair body), resolved once.
+    platform: Vec<PlatformSensor>,
     last_opening_m: f64,
     phase_start_t: f64,
     lift_target: Option<Isometry3<f64>>,
@@ -176,8 +190,31 @@ impl TaskMachine {
     /// A task waiting for the operator's selection; the gripper IR sensor's model feeds the
     /// distance estimate.
     pub fn new(model: &RobotModel, config: TaskConfig) -> Option<TaskMachine> {
-        let ir = IrSensorModel::new(&model.sensors.ir_sensor("ir_gripper")?.model);
+        let gripper_ir = model
+            .sensors
+            .ir
+            .iter()
+            .position(|s| s.link == "ir_gripper")?;
+        let ir = IrSensorModel::new(&model.sensors.ir[gripper_ir].model);
         let distance = DistanceEstimator::new(config.distance_mode, ir);
+        let platform = model
+            .sensors
+            .ir
+            .iter()
+            .enumerate()
+            .filter_map(|(index, spec)| {
+                let mount = model.mount(&spec.link)?;
+                (mount.body == model.root_link).then(|| {
+                    let beam = mount.offset.rotation * Vector3::x();
+                    PlatformSensor {
+                        index,
+                        heading_rad: beam.y.atan2(beam.x),
+                        model: IrSensorModel::new(&spec.model),
+                        near_m: None,
+                    }
+                })
+            })
+            .collect();
         Some(TaskMachine {
             config,
             phase: Phase::AwaitSelection,
@@ -194,7 +231,8 @@ impl TaskMachine {
             grasp_frames: 0,
             ibvs_error: None,
             pre_grasp: true,
-            near_memory: Vec::new(),
+            gripper_ir,
+            platform,
             last_opening_m: f64::INFINITY,
             phase_start_t: 0.0,
             lift_target: None,
@@ -283,42 +321,33 @@ impl TaskMachine {
         command
     }
 
-    fn ir_volts(model: &RobotModel, obs: &Observation, link: &str) -> Option<f64> {
-        let i = model.sensors.ir.iter().position(|s| s.link == link)?;
-        obs.ir_volts.get(i).copied()
+    /// The gripper IR sensor's output (V), 0 when the observation lacks it.
+    fn gripper_volts(&self, obs: &Observation) -> f64 {
+        obs.ir_volts.get(self.gripper_ir).copied().unwrap_or(0.0)
     }
 
     /// The platform sensors' readings as distances, with the fold-back guard: a Sharp sensor
     /// that was seeing an obstacle closer than `NEAR_M` and then reads "nothing" has almost
     /// certainly come closer still (below ~7 cm the output folds back and at contact it reads
     /// like empty space), so the near distance is kept until a valid reading replaces it.
-    fn platform_readings(&mut self, model: &RobotModel, obs: &Observation) -> Vec<RangeReading> {
-        let mut readings = Vec::new();
-        for (i, (spec, volts)) in model.sensors.ir.iter().zip(&obs.ir_volts).enumerate() {
-            let Some(mount) = model.mount(&spec.link) else {
-                continue;
-            };
-            if mount.body != model.root_link {
-                continue;
-            }
-            let beam = mount.offset.rotation * Vector3::x();
-            let measured = IrSensorModel::new(&spec.model).distance_m(*volts);
-            if self.near_memory.len() <= i {
-                self.near_memory.resize(i + 1, None);
-            }
-            let distance = match (measured, self.near_memory[i]) {
-                (Some(d), _) => {
-                    self.near_memory[i] = (d < NEAR_M).then_some(d);
-                    Some(d)
-                }
-                (None, remembered) => remembered,
-            };
-            readings.push(RangeReading {
-                heading_rad: beam.y.atan2(beam.x),
-                distance_m: distance,
-            });
-        }
-        readings
+    fn platform_readings(&mut self, obs: &Observation) -> Vec<RangeReading> {
+        self.platform
+            .iter_mut()
+            .filter_map(|sensor| {
+                let volts = *obs.ir_volts.get(sensor.index)?;
+                let distance = match sensor.model.distance_m(volts) {
+                    Some(d) => {
+                        sensor.near_m = (d < NEAR_M).then_some(d);
+                        Some(d)
+                    }
+                    None => sensor.near_m,
+                };
+                Some(RangeReading {
+                    heading_rad: sensor.heading_rad,
+                    distance_m: distance,
+                })
+            })
+            .collect()
     }
 
     fn approach(&mut self, model: &RobotModel, obs: &Observation) -> Command {
@@ -344,7 +373,7 @@ impl TaskMachine {
                             track.ellipse.size_px[0].min(track.ellipse.size_px[1])
                                 / ELLIPSE_PER_WIDTH,
                         );
-                        let volts = Self::ir_volts(model, obs, "ir_gripper").unwrap_or(0.0);
+                        let volts = self.gripper_volts(obs);
                         self.distance.update(volts, visual);
                         self.frame_intrinsics = Some(k);
                     }
@@ -372,7 +401,7 @@ impl TaskMachine {
             self.begin_grasp(obs.t_s);
             return Command::stop();
         }
-        let platform = self.platform_readings(model, obs);
+        let platform = self.platform_readings(obs);
         let input = ApproachInput {
             q: &obs.arm_q_rad,
             centroid_px: centroid,
@@ -487,7 +516,7 @@ impl TaskMachine {
             })
             .collect();
         let current: Vec<[f64; 2]> = pairs.iter().map(|p| p.1).collect();
-        let volts = Self::ir_volts(model, obs, "ir_gripper").unwrap_or(0.0);
+        let volts = self.gripper_volts(obs);
         let depth = self
             .distance
             .update(volts, None)
@@ -504,8 +533,7 @@ impl TaskMachine {
             self.last_opening_m = f64::INFINITY;
             return None;
         }
-        let cam = model.mount("camera_optical")?;
-        let camera_in_tool = model.arm.tool_in_last.inverse() * cam.offset;
+        let camera_in_tool = camera_in_tool(model)?;
         let t = camera_twist_to_tool(out.twist_camera, &camera_in_tool);
         let tool = tool_pose(&model.arm, &obs.arm_q_rad);
         let v = tool.rotation * Vector3::new(t[0], t[1], t[2]);

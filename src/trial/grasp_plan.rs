@@ -4,6 +4,7 @@
 use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector3};
 
 use crate::backend::sim::scene::{GraspableObject, ObjectShape};
+use crate::control::approach::camera_in_tool;
 use crate::model::RobotModel;
 
 /// Distance from the tool point back to where the object's near face should sit (m): the
@@ -89,11 +90,9 @@ pub fn grasp_plan(
         Translation3::from(face + approach * FACE_BEHIND_TOOL_M),
         rotation,
     );
-    let cam = model
-        .mount("camera_optical")
-        .filter(|m| m.body == model.arm.joints[6].child)
+    let camera_in_tool = camera_in_tool(model)
         .ok_or_else(|| GraspPlanError::MissingFrame("camera_optical".into()))?;
-    let camera_in_world = tool_in_world * model.arm.tool_in_last.inverse() * cam.offset;
+    let camera_in_world = tool_in_world * camera_in_tool;
     let face_depth_m = (camera_in_world.inverse_transform_point(&face.into())).z;
     Ok(GraspPlan {
         tool_in_world,

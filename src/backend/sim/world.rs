@@ -1,6 +1,8 @@
 //! `SimWorld`: the WMRA as one rapier multibody on the floor of a scenario, with the chair's
 //! drive, the arm's joint motors, the force-limited gripper and the infrared sensors.
 
+use std::collections::HashMap;
+
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -89,9 +91,9 @@ pub struct SimWorld {
     link_bodies: Vec<(String, RigidBodyHandle)>,
     objects: Vec<(String, RigidBodyHandle)>,
     /// Every robot collider and the link it belongs to.
-    robot_colliders: Vec<(ColliderHandle, String)>,
+    robot_colliders: HashMap<ColliderHandle, String>,
     /// Every world collider but the floor (furniture parts, walls, obstacles, objects) and its id.
-    world_colliders: Vec<(ColliderHandle, String)>,
+    world_colliders: HashMap<ColliderHandle, String>,
     drive: ChairDrive,
     joystick: JoystickCalibration,
     chair: crate::model::ChairGeometry,
@@ -148,7 +150,7 @@ impl SimWorld {
                 .collision_groups(floor_groups),
             Some(floor),
         );
-        let mut world_colliders = Vec::new();
+        let mut world_colliders = HashMap::new();
         for b in scenario.static_boxes() {
             let body = physics.insert_body(RigidBodyBuilder::fixed().pose(to_pose(&b.pose)));
             let h = b.half_extents_m;
@@ -157,7 +159,7 @@ impl SimWorld {
                     .collision_groups(world_groups),
                 Some(body),
             );
-            world_colliders.push((collider, b.id.clone()));
+            world_colliders.insert(collider, b.id.clone());
         }
         let mut objects = Vec::new();
         for o in &scenario.objects {
@@ -185,7 +187,7 @@ impl SimWorld {
                     .collision_groups(world_groups),
                 Some(body),
             );
-            world_colliders.push((handle, o.id.clone()));
+            world_colliders.insert(handle, o.id.clone());
             objects.push((o.id.clone(), body));
         }
 
@@ -220,8 +222,8 @@ impl SimWorld {
             InteractionGroups::new(ROBOT_GROUP, WORLD_GROUP, InteractionTestMode::And);
         let contact_groups =
             InteractionGroups::new(ROBOT_GROUP, FLOOR_GROUP, InteractionTestMode::And);
-        let mut body_of_link = std::collections::HashMap::new();
-        let mut robot_colliders = Vec::new();
+        let mut body_of_link = HashMap::new();
+        let mut robot_colliders = HashMap::new();
         for (k, link) in handles.links.iter().enumerate() {
             let name = model.urdf.links[link_index[k]].name.as_str();
             body_of_link.insert(name, link.body);
@@ -235,7 +237,7 @@ impl SimWorld {
                 0.5
             };
             for c in &link.colliders {
-                robot_colliders.push((c.handle, name.to_string()));
+                robot_colliders.insert(c.handle, name.to_string());
                 if let Some(col) = physics.colliders.get_mut(c.handle) {
                     col.set_collision_groups(robot_groups);
                     col.set_friction(friction);
@@ -505,18 +507,13 @@ impl SimWorld {
             if !pair.has_any_active_contact() {
                 continue;
             }
-            let name = |list: &[(ColliderHandle, String)], h| {
-                list.iter().find(|(c, _)| *c == h).map(|(_, n)| n.clone())
-            };
             let (a, b) = (pair.collider1, pair.collider2);
-            let found = match (
-                name(&self.robot_colliders, a),
-                name(&self.world_colliders, b),
-            ) {
-                (Some(link), Some(what)) => Some((link, what)),
-                _ => name(&self.robot_colliders, b).zip(name(&self.world_colliders, a)),
-            };
-            out.extend(found);
+            let (robot, world) = (&self.robot_colliders, &self.world_colliders);
+            let found = robot
+                .get(&a)
+                .zip(world.get(&b))
+                .or_else(|| robot.get(&b).zip(world.get(&a)));
+            out.extend(found.map(|(link, what)| (link.clone(), what.clone())));
         }
         out.sort();
         out
