@@ -4,8 +4,9 @@
 #   libopencv-dev + pkg-config: OpenCV itself (SIFT, CamShift) and its discovery.
 #   mesa-vulkan-drivers, libegl1, libegl-mesa0, libgl1-mesa-dri: CPU rendering for wgpu
 #   (lavapipe through Vulkan, llvmpipe through GL) on machines without a GPU.
+#   fonts-dejavu-core: the font of the trial plots (weights.png, velocities.png).
 set -euo pipefail
-PKGS=(clang libclang-dev libopencv-dev pkg-config mesa-vulkan-drivers libegl1 libegl-mesa0 libgl1-mesa-dri)
+PKGS=(clang libclang-dev libopencv-dev pkg-config mesa-vulkan-drivers libegl1 libegl-mesa0 libgl1-mesa-dri fonts-dejavu-core)
 missing=()
 for p in "${PKGS[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

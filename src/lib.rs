@@ -8,6 +8,7 @@
 pub mod backend;
 pub mod cli;
 pub mod control;
+pub mod emulate;
 pub mod kinematics;
 pub mod model;
 pub mod trial;

@@ -35,6 +35,7 @@ impl Backend for Recorder {
             gripper_opening_m: 0.0,
             ir_volts: vec![],
             camera: None,
+            stereo: None,
         })
     }
     fn write(&mut self, command: &Command) -> Result<(), BackendError> {

@@ -2,6 +2,7 @@
 //! hardware; a `Limiter` wraps either. Only what the real robot's devices report crosses it.
 
 mod error;
+pub mod hw;
 pub mod ir_model;
 pub mod joystick;
 mod limiter;
@@ -12,4 +13,4 @@ mod types;
 pub use error::BackendError;
 pub use limiter::{Limiter, LimiterConfig, LimiterReport};
 pub use traits::Backend;
-pub use types::{CameraFrame, Command, GripperCommand, Observation};
+pub use types::{CameraFrame, Command, GripperCommand, Observation, StereoFrame};

@@ -15,6 +15,15 @@ pub struct CameraFrame {
     pub rgb: Vec<u8>,
 }
 
+/// One frame of the end-effector stereo pair (Bumblebee2), captured together.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StereoFrame {
+    /// The left camera's image (its optical frame `stereo_left_optical`).
+    pub left: CameraFrame,
+    /// The right camera's image (`stereo_right_optical`).
+    pub right: CameraFrame,
+}
+
 /// What the robot's devices report at one control tick. No ground truth.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Observation {
@@ -30,6 +39,8 @@ pub struct Observation {
     pub ir_volts: Vec<f64>,
     /// The newest camera frame, when one arrived since the previous observation.
     pub camera: Option<CameraFrame>,
+    /// The newest stereo pair, when the stereo camera is fitted and a pair arrived.
+    pub stereo: Option<StereoFrame>,
 }
 
 /// What the gripper should do.

@@ -73,6 +73,7 @@ impl Backend for SimBackend {
             gripper_opening_m: self.world.gripper_opening_m(),
             ir_volts: self.world.ir_volts(),
             camera: self.camera.as_mut().and_then(SimCamera::take),
+            stereo: None,
         })
     }
 

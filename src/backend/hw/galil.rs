@@ -1,0 +1,1 @@
+//! Galil motion controller client over its ASCII TCP protocol.

@@ -1,0 +1,1 @@
+//! A Galil ASCII TCP server.

@@ -1,0 +1,5 @@
+//! Protocol-level emulators of the WMRA's devices, backed by the simulator, for tests on loopback
+//! and for `wmra emulate`.
+
+pub mod galil;
+pub mod labjack;
