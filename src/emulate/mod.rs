@@ -1,5 +1,6 @@
 //! Protocol-level emulators of the WMRA's devices, backed by the simulator, for tests on loopback
 //! and for `wmra emulate`.
 
+pub mod camera;
 pub mod galil;
 pub mod labjack;
