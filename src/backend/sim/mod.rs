@@ -12,4 +12,4 @@ mod world;
 pub use backend::SimBackend;
 pub use camera::{CameraConfig, SimCamera};
 pub use chair_drive::{ChairDrive, ChairDriveLimits};
-pub use world::{SimWorld, CONTROL_PERIOD_S, PHYSICS_DT_S, START_ARM_Q_DEG};
+pub use world::{PlantInputs, SimWorld, CONTROL_PERIOD_S, PHYSICS_DT_S, START_ARM_Q_DEG};

@@ -23,7 +23,7 @@ pub const PHYSICS_DT_S: f64 = 1.0 / 240.0;
 /// Control period (s): 20 Hz, as on the real WMRA.
 pub const CONTROL_PERIOD_S: f64 = 0.05;
 /// Physics steps per control period.
-const STEPS_PER_TICK: u64 = 12;
+const STEPS_PER_TICK: u32 = 12;
 
 /// Collision group of the robot's own colliders (excluded from its IR rays).
 const ROBOT_GROUP: Group = Group::GROUP_1;
@@ -72,6 +72,18 @@ struct IrChannel {
     /// Sensor pose in that body (m, rad).
     offset: Isometry3<f64>,
     sim: SimulatedIr,
+}
+
+/// What the plant's devices receive, as the wires carry it: the joystick lines, the arm joint
+/// rates the motion controller servoes, and the gripper's drive.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlantInputs {
+    /// The joystick-emulation voltages on the chair's joystick lines.
+    pub joystick: JoystickVolts,
+    /// Arm joint rates (rad/s), chain order.
+    pub arm_rates_rad_s: [f64; ARM_DOF],
+    /// Gripper drive.
+    pub gripper: GripperCommand,
 }
 
 /// The simulated world. Everything that changes lives here; the model stays immutable.
@@ -529,21 +541,42 @@ impl SimWorld {
 
     /// Applies `command` for one control period and advances the physics to the next tick.
     pub fn apply(&mut self, model: &RobotModel, command: &Command) -> Result<(), BackendError> {
-        let volts: JoystickVolts = self
+        let joystick = self
             .joystick
             .volts_for(command.chair_v_m_s, command.chair_omega_rad_s);
-        self.drive.set_input(volts);
-        self.paddle_drive = match command.gripper {
+        let inputs = PlantInputs {
+            joystick,
+            arm_rates_rad_s: command.arm_rates_rad_s,
+            gripper: command.gripper,
+        };
+        self.advance(model, &inputs, STEPS_PER_TICK)
+    }
+
+    /// The joystick calibration the simulated chair's controller reads its inputs with.
+    pub fn joystick_calibration(&self) -> JoystickCalibration {
+        self.joystick
+    }
+
+    /// Drives the plant with device-level inputs for `steps` physics steps of `PHYSICS_DT_S`
+    /// (the emulators do this at their own rate; `apply` does it for one control period).
+    pub fn advance(
+        &mut self,
+        model: &RobotModel,
+        inputs: &PlantInputs,
+        steps: u32,
+    ) -> Result<(), BackendError> {
+        self.drive.set_input(inputs.joystick);
+        self.paddle_drive = match inputs.gripper {
             GripperCommand::Open => PaddleDrive::Opening,
             GripperCommand::Close => PaddleDrive::Closing,
             GripperCommand::Hold => self.paddle_drive,
         };
-        for _ in 0..STEPS_PER_TICK {
+        for _ in 0..steps {
             for i in 0..ARM_DOF {
-                self.arm_target[i] += command.arm_rates_rad_s[i] * PHYSICS_DT_S;
+                self.arm_target[i] += inputs.arm_rates_rad_s[i] * PHYSICS_DT_S;
             }
             let wheel_rates = self.drive.step(PHYSICS_DT_S, &self.chair);
-            self.configure_motors(model, &command.arm_rates_rad_s, wheel_rates);
+            self.configure_motors(model, &inputs.arm_rates_rad_s, wheel_rates);
             self.physics.step();
             self.steps += 1;
             self.sample_ir();

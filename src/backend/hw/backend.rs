@@ -1,0 +1,430 @@
+//! `HardwareBackend`: the real WMRA behind the `Backend` trait — the LabJack (joystick
+//! emulation, IR sensors, wheel encoders), the Galil arm controller and the webcam.
+//!
+//! Safety, beyond the `Limiter` that always wraps it: a device error or a missed deadline stops
+//! everything (chair at the idle reference, every axis `ST`) before the error is reported; a
+//! watchdog thread does the same when the controller stops writing; dropping the backend (on
+//! exit, Ctrl-C handled by the caller, or a panic's unwinding) stops it and turns the motors off;
+//! a joystick offset outside 0..`max_offset_v` (at most 1 V) is never sent. After a fault the
+//! backend refuses to move until it is reconnected explicitly (a new `HardwareBackend`).
+
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex, MutexGuard};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+use super::config::HwConfig;
+use super::failsafe::HEARTBEAT_REGISTER;
+use super::galil::Galil;
+use super::labjack::LabJack;
+use super::webcam::{Webcam, WebcamSettings};
+use crate::backend::joystick::JoystickVolts;
+use crate::backend::{Backend, BackendError, Command, GripperCommand, Observation};
+use crate::model::{RobotModel, ARM_DOF};
+
+/// The gripper's Galil axis (H) index.
+const GRIPPER_AXIS: usize = 7;
+/// How often the watchdog thread checks the controller's last write.
+const WATCHDOG_POLL: Duration = Duration::from_millis(5);
+
+fn device(device: &str, message: impl std::fmt::Display) -> BackendError {
+    BackendError::Device {
+        device: device.into(),
+        message: message.to_string(),
+    }
+}
+
+/// The two TCP devices, shared with the watchdog thread.
+struct Devices {
+    labjack: LabJack,
+    galil: Galil,
+    /// TDAC outputs at idle (V), indexed by TDAC: the centre-tap reference on both lines.
+    idle_tdac_v: [f64; 2],
+}
+
+impl Devices {
+    /// Puts the chair at the idle reference and stops every axis; returns what failed.
+    fn stop_all(&mut self) -> Vec<String> {
+        let mut failures = Vec::new();
+        if let Err(e) = self
+            .labjack
+            .write_tdac(self.idle_tdac_v[0], self.idle_tdac_v[1])
+        {
+            failures.push(format!("labjack idle: {e}"));
+        }
+        if let Err(e) = self.galil.stop() {
+            failures.push(format!("galil ST: {e}"));
+            if let Err(e) = self.galil.abort() {
+                failures.push(format!("galil AB: {e}"));
+            }
+        }
+        failures
+    }
+}
+
+/// State the watchdog thread shares with the backend.
+struct WatchState {
+    /// When the controller last wrote a command (None before the first).
+    last_write: Mutex<Option<Instant>>,
+    /// Set when the watchdog stopped the robot.
+    tripped: Mutex<Option<String>>,
+    stop: AtomicBool,
+}
+
+/// The real robot.
+pub struct HardwareBackend {
+    model: RobotModel,
+    config: HwConfig,
+    devices: Arc<Mutex<Devices>>,
+    camera: Webcam,
+    watch: Arc<WatchState>,
+    watchdog: Option<JoinHandle<()>>,
+    start: Instant,
+    /// When the next read is due.
+    deadline: Instant,
+    ir_channels: Vec<u16>,
+    /// The centre-tap reference measured at the latest read (V).
+    centre_v: f64,
+    /// The first fault; while set, nothing moves.
+    fault: Option<BackendError>,
+    heartbeat: u32,
+}
+
+fn lock(devices: &Mutex<Devices>) -> MutexGuard<'_, Devices> {
+    devices.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+impl HardwareBackend {
+    /// Connects to every device of `config`, checks them, enables the wheel encoders, turns the
+    /// arm's servos on and puts the chair at idle. Every step is bounded by its timeout.
+    pub fn connect(model: RobotModel, config: HwConfig) -> Result<HardwareBackend, BackendError> {
+        let lj_addr = config
+            .labjack_addr()
+            .map_err(|e| device("labjack", e.to_string()))?;
+        let g_addr = config
+            .galil_addr()
+            .map_err(|e| device("galil", e.to_string()))?;
+        let mut labjack = LabJack::connect(lj_addr, secs(config.labjack.timeout_s))
+            .map_err(|e| device("labjack", e))?;
+        for dio in [config.wheels.left_dio, config.wheels.right_dio] {
+            labjack
+                .enable_quadrature(dio)
+                .map_err(|e| device("labjack", e))?;
+        }
+        let lj = &config.labjack;
+        let centre = labjack
+            .read_ain(&[lj.centre_tap_ain])
+            .map_err(|e| device("labjack", e))?[0];
+        check_centre(&config, centre)?;
+        let idle = idle_tdac(&config, centre);
+        labjack
+            .write_tdac(idle[0], idle[1])
+            .map_err(|e| device("labjack", e))?;
+        let mut galil = Galil::connect(g_addr, secs(config.galil.timeout_s))
+            .map_err(|e| device("galil", e))?;
+        galil.servo_here().map_err(|e| device("galil", e))?;
+        let camera = Webcam::open(WebcamSettings {
+            source: config.camera.source.clone(),
+            width_px: config.camera.width_px,
+            height_px: config.camera.height_px,
+            stall_timeout_s: config.camera.stall_timeout_s,
+            open_timeout_s: config.camera.open_timeout_s,
+        })
+        .map_err(|e| device("camera", e))?;
+        let devices = Arc::new(Mutex::new(Devices {
+            labjack,
+            galil,
+            idle_tdac_v: idle,
+        }));
+        let watch = Arc::new(WatchState {
+            last_write: Mutex::new(None),
+            tripped: Mutex::new(None),
+            stop: AtomicBool::new(false),
+        });
+        let limit = secs(2.0 * config.control.period_s);
+        let watchdog = {
+            let (devices, watch) = (devices.clone(), watch.clone());
+            std::thread::Builder::new()
+                .name("hw-watchdog".into())
+                .spawn(move || watchdog_loop(&devices, &watch, limit))
+                .map_err(|e| device("watchdog", e))?
+        };
+        let ir_channels = config.ir_channels(&model);
+        let now = Instant::now();
+        Ok(HardwareBackend {
+            model,
+            config,
+            devices,
+            camera,
+            watch,
+            watchdog: Some(watchdog),
+            start: now,
+            deadline: now,
+            ir_channels,
+            centre_v: centre,
+            fault: None,
+            heartbeat: 0,
+        })
+    }
+
+    /// Stops everything and remembers `error` as the fault; returns it for reporting.
+    fn fail(&mut self, error: BackendError) -> BackendError {
+        let failures = lock(&self.devices).stop_all();
+        let error = if failures.is_empty() {
+            error
+        } else {
+            tracing::error!("stopping after a fault also failed: {}", failures.join("; "));
+            match error {
+                BackendError::Device { device, message } => BackendError::Device {
+                    device,
+                    message: format!("{message} (stopping also failed: {})", failures.join("; ")),
+                },
+                other => other,
+            }
+        };
+        tracing::error!("hardware stopped: {error}");
+        self.fault.get_or_insert(error.clone());
+        error
+    }
+
+    /// The fault that stopped the robot, if any.
+    pub fn fault(&self) -> Option<&BackendError> {
+        self.fault.as_ref()
+    }
+
+    fn check_watchdog(&mut self) -> Result<(), BackendError> {
+        if let Some(e) = &self.fault {
+            return Err(e.clone());
+        }
+        let tripped = self
+            .watch
+            .tripped
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .clone();
+        match tripped {
+            Some(why) => Err(self.fail(device("watchdog", why))),
+            None => Ok(()),
+        }
+    }
+
+    fn read_devices(&mut self) -> Result<Observation, BackendError> {
+        let lj = &self.config.labjack;
+        let mut channels = vec![lj.centre_tap_ain];
+        channels.extend(&self.ir_channels);
+        let (volts, wheels, tp) = {
+            let mut d = lock(&self.devices);
+            let volts = d
+                .labjack
+                .read_ain(&channels)
+                .map_err(|e| device("labjack", e))?;
+            let left = d
+                .labjack
+                .read_quadrature(self.config.wheels.left_dio)
+                .map_err(|e| device("labjack", e))?;
+            let right = d
+                .labjack
+                .read_quadrature(self.config.wheels.right_dio)
+                .map_err(|e| device("labjack", e))?;
+            let tp = d.galil.tell_position().map_err(|e| device("galil", e))?;
+            (volts, [left, right], tp)
+        };
+        self.centre_v = volts[0];
+        check_centre(&self.config, self.centre_v)?;
+        let t_s = self.start.elapsed().as_secs_f64();
+        let camera = self.camera.take(t_s).map_err(|e| device("camera", e))?;
+        let arm_cpr = self.config.arm_counts_per_rad();
+        let wheel_cpr = self.config.wheel_counts_per_rad();
+        let g = &self.config.galil;
+        Ok(Observation {
+            t_s,
+            arm_q_rad: std::array::from_fn(|i| {
+                tp[i] as f64 / arm_cpr[i] + g.q_at_zero_counts_rad[i]
+            }),
+            wheel_angles_rad: std::array::from_fn(|k| f64::from(wheels[k]) / wheel_cpr[k]),
+            gripper_opening_m: tp[GRIPPER_AXIS] as f64 / g.gripper_counts_per_m
+                + g.gripper_opening_at_zero_m,
+            ir_volts: volts[1..].to_vec(),
+            camera,
+            stereo: None,
+        })
+    }
+
+    fn write_devices(&mut self, command: &Command) -> Result<(), BackendError> {
+        let calibration = crate::backend::joystick::JoystickCalibration {
+            centre_v: self.centre_v,
+            ..self.config.joystick
+        };
+        let volts = calibration.volts_for(command.chair_v_m_s, command.chair_omega_rad_s);
+        let tdac = tdac_outputs(&self.config, &volts);
+        for (line, v) in [("speed", volts.speed_v), ("turn", volts.turn_v)] {
+            let offset = (v - self.centre_v).abs();
+            if !offset.is_finite() || offset > self.config.joystick.max_offset_v.min(1.0) + 1e-9 {
+                return Err(device(
+                    "labjack",
+                    format!("refused a {line} offset of {offset} V (limit 0..1 V)"),
+                ));
+            }
+        }
+        let counts = jog_counts(&self.config, command);
+        self.heartbeat = self.heartbeat.wrapping_add(1);
+        let mut d = lock(&self.devices);
+        d.idle_tdac_v = idle_tdac(&self.config, self.centre_v);
+        d.labjack
+            .write_tdac(tdac[0], tdac[1])
+            .map_err(|e| device("labjack", e))?;
+        d.labjack
+            .write_u32(HEARTBEAT_REGISTER, self.heartbeat)
+            .map_err(|e| device("labjack", e))?;
+        d.galil.jog(&counts).map_err(|e| device("galil", e))?;
+        Ok(())
+    }
+}
+
+/// Faults when the centre tap is off the calibration by more than the tolerance.
+fn check_centre(config: &HwConfig, centre_v: f64) -> Result<(), BackendError> {
+    let off = (centre_v - config.joystick.centre_v).abs();
+    if off.is_finite() && off <= config.labjack.centre_tolerance_v {
+        Ok(())
+    } else {
+        Err(device(
+            "labjack",
+            format!(
+                "joystick centre tap AIN{} reads {centre_v:.3} V, calibration centre_v {} V +/- {} V",
+                config.labjack.centre_tap_ain,
+                config.joystick.centre_v,
+                config.labjack.centre_tolerance_v
+            ),
+        ))
+    }
+}
+
+/// TDAC outputs (indexed by TDAC) for joystick-line volts.
+fn tdac_outputs(config: &HwConfig, volts: &JoystickVolts) -> [f64; 2] {
+    let mut out = [0.0; 2];
+    out[usize::from(config.labjack.turn_tdac)] = volts.turn_v;
+    out[usize::from(config.labjack.speed_tdac)] = volts.speed_v;
+    out
+}
+
+/// TDAC outputs at idle: both lines at the centre tap.
+fn idle_tdac(config: &HwConfig, centre_v: f64) -> [f64; 2] {
+    tdac_outputs(
+        config,
+        &JoystickVolts {
+            speed_v: centre_v,
+            turn_v: centre_v,
+        },
+    )
+}
+
+/// Galil jog speeds (counts/s, axes A-H) for a command.
+fn jog_counts(config: &HwConfig, command: &Command) -> [i32; 8] {
+    let cpr = config.arm_counts_per_rad();
+    let mut counts = [0i32; 8];
+    for i in 0..ARM_DOF {
+        counts[i] = (command.arm_rates_rad_s[i] * cpr[i])
+            .round()
+            .clamp(f64::from(i32::MIN), f64::from(i32::MAX)) as i32;
+    }
+    let g = &config.galil;
+    let open = (g.gripper_jog_counts_s * g.gripper_counts_per_m.signum()).round() as i32;
+    counts[GRIPPER_AXIS] = match command.gripper {
+        GripperCommand::Open => open,
+        GripperCommand::Close => -open,
+        GripperCommand::Hold => 0,
+    };
+    counts
+}
+
+fn secs(s: f64) -> Duration {
+    Duration::from_secs_f64(s.max(0.0))
+}
+
+fn watchdog_loop(devices: &Mutex<Devices>, watch: &WatchState, limit: Duration) {
+    while !watch.stop.load(Ordering::Relaxed) {
+        std::thread::sleep(WATCHDOG_POLL);
+        let last = *watch.last_write.lock().unwrap_or_else(|e| e.into_inner());
+        let Some(last) = last else { continue };
+        let silent = last.elapsed();
+        let already = watch
+            .tripped
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .is_some();
+        if silent > limit && !already {
+            let failures = lock(devices).stop_all();
+            let why = format!(
+                "no command for {:.0} ms (limit {:.0} ms): chair idle, axes stopped{}",
+                silent.as_secs_f64() * 1e3,
+                limit.as_secs_f64() * 1e3,
+                if failures.is_empty() {
+                    String::new()
+                } else {
+                    format!(" (stopping failed: {})", failures.join("; "))
+                }
+            );
+            tracing::error!("{why}");
+            *watch.tripped.lock().unwrap_or_else(|e| e.into_inner()) = Some(why);
+        }
+    }
+}
+
+impl Backend for HardwareBackend {
+    fn model(&self) -> &RobotModel {
+        &self.model
+    }
+
+    /// Waits for the next period, then reads every device. A deadline missed by more than one
+    /// period, or any device error, stops the robot before the error is returned.
+    fn read(&mut self) -> Result<Observation, BackendError> {
+        self.check_watchdog()?;
+        let period = secs(self.config.control.period_s);
+        let now = Instant::now();
+        if now < self.deadline {
+            std::thread::sleep(self.deadline - now);
+        } else if now - self.deadline > period {
+            let late = (now - self.deadline).as_secs_f64() * 1e3;
+            return Err(self.fail(device(
+                "control loop",
+                format!("missed its deadline by {late:.0} ms (period {:.0} ms)", period.as_secs_f64() * 1e3),
+            )));
+        }
+        self.deadline = self.deadline.max(now - period) + period;
+        match self.read_devices() {
+            Ok(o) => Ok(o),
+            Err(e) => Err(self.fail(e)),
+        }
+    }
+
+    fn write(&mut self, command: &Command) -> Result<(), BackendError> {
+        self.check_watchdog()?;
+        match self.write_devices(command) {
+            Ok(()) => {
+                *self.watch.last_write.lock().unwrap_or_else(|e| e.into_inner()) =
+                    Some(Instant::now());
+                Ok(())
+            }
+            Err(e) => Err(self.fail(e)),
+        }
+    }
+}
+
+impl Drop for HardwareBackend {
+    /// Stops the chair and every axis, then turns the arm's motors off.
+    fn drop(&mut self) {
+        self.watch.stop.store(true, Ordering::Relaxed);
+        if let Some(t) = self.watchdog.take() {
+            let _ = t.join();
+        }
+        let mut d = lock(&self.devices);
+        let failures = d.stop_all();
+        if !failures.is_empty() {
+            tracing::error!("shutdown stop failed: {}", failures.join("; "));
+        }
+        std::thread::sleep(Duration::from_millis(50));
+        if let Err(e) = d.galil.motor_off() {
+            tracing::error!("shutdown MO failed: {e}");
+        }
+    }
+}
