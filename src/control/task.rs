@@ -31,6 +31,8 @@ pub enum HaltReason {
     Blocked,
     /// The paddles closed on nothing.
     MissedGrasp,
+    /// A device failed or the control loop missed its deadline; the backend stopped the robot.
+    DeviceFault(String),
 }
 
 /// The task's phase.
@@ -271,6 +273,12 @@ impl TaskMachine {
         self.phase = to.clone();
         self.phase_start_t = t_s;
         self.log.push(Transition { t_s, to });
+    }
+
+    /// A backend fault at `t_s` (the backend has already stopped the robot): halt with the
+    /// named cause, so the operator is asked again once the devices are reconnected.
+    pub fn fault(&mut self, t_s: f64, cause: String) {
+        self.enter(t_s, Phase::Halted(HaltReason::DeviceFault(cause)));
     }
 
     /// The operator clicked `(u, v)` in `frame`: start tracking and approach.

@@ -2,6 +2,7 @@
 
 pub mod batch;
 pub mod grasp_plan;
+pub mod hil;
 pub mod operator;
 pub mod report;
 pub mod runner;

@@ -9,8 +9,8 @@ use nalgebra::{Isometry3, Point3, Vector3};
 use super::grasp_plan::{grasp_plan, GraspPlanError};
 use super::operator::{project, ScriptedOperator};
 use super::report::{FailureCause, PhaseTime, TrialReport, VelocityRow, WeightsRow};
-use crate::backend::sim::scene::Scenario;
-use crate::backend::sim::{CameraConfig, SimBackend, CONTROL_PERIOD_S};
+use crate::backend::sim::scene::{GraspableObject, Scenario};
+use crate::backend::sim::{CameraConfig, SimBackend, SimWorld, CONTROL_PERIOD_S};
 use crate::backend::{Backend, BackendError, CameraFrame, Command, Limiter, LimiterConfig};
 use crate::control::approach::ApproachParams;
 use crate::control::distance::DistanceMode;
@@ -96,7 +96,85 @@ fn cause_of(halt: &HaltReason) -> FailureCause {
         HaltReason::NoFeatures => FailureCause::NoFeatures,
         HaltReason::Blocked => FailureCause::Blocked,
         HaltReason::MissedGrasp => FailureCause::Dropped,
+        HaltReason::DeviceFault(_) => FailureCause::Fault,
     }
+}
+
+/// What a trial drives and judges: the robot behind the `Limiter`, and the simulated world
+/// behind it for ground truth (the controller never sees it).
+pub trait TrialPlant {
+    /// The backend the controller drives.
+    type Robot: Backend;
+    /// The robot, always behind the Limiter.
+    fn robot(&mut self) -> &mut Limiter<Self::Robot>;
+    /// Reads the simulated world.
+    fn with_world<R>(&self, f: impl FnOnce(&SimWorld) -> R) -> R;
+}
+
+/// The simulator as a trial plant.
+struct SimPlant {
+    robot: Limiter<SimBackend>,
+}
+
+impl TrialPlant for SimPlant {
+    type Robot = SimBackend;
+
+    fn robot(&mut self) -> &mut Limiter<SimBackend> {
+        &mut self.robot
+    }
+
+    fn with_world<R>(&self, f: impl FnOnce(&SimWorld) -> R) -> R {
+        f(self.robot.inner().world())
+    }
+}
+
+/// Everything a trial needs before its loop starts.
+pub struct TrialSetup {
+    /// The randomized scenario.
+    pub scenario: Scenario,
+    /// The goal object.
+    pub goal: GraspableObject,
+    /// Where the goal stood at the start (world frame).
+    pub goal_start: Isometry3<f64>,
+    /// The controller, with its enrolled goal image.
+    pub task: TaskMachine,
+    /// The enrolled goal image, named "goal".
+    pub frames: Vec<(String, CameraFrame)>,
+}
+
+/// Plans the grasp of the goal from ground truth, enrolls its goal image with `render` (an
+/// optical-frame pose in the world -> a frame) and builds the controller.
+pub fn prepare(
+    model: &RobotModel,
+    scenario: Scenario,
+    goal_start: Isometry3<f64>,
+    distance_mode: DistanceMode,
+    render: impl FnOnce(&Isometry3<f64>) -> Result<CameraFrame, BackendError>,
+) -> Result<TrialSetup, TrialError> {
+    let goal = scenario.goal().ok_or(TrialError::NoGoal)?.clone();
+    let start = [scenario.start.x_m, scenario.start.y_m];
+    let plan = grasp_plan(model, &goal, &goal_start, start)?;
+    let goal_frame = render(&plan.camera_in_world)?;
+    let frames = vec![("goal".to_string(), goal_frame.clone())];
+    let goal_image =
+        GoalImage::from_frame(&goal_frame).map_err(|e| TrialError::Enroll(e.to_string()))?;
+    let config = TaskConfig {
+        goal: goal_image,
+        goal_width_m: plan.width_m,
+        grasp_depth_m: plan.face_depth_m,
+        delivery_in_chair_m: Vector3::from(scenario.delivery.position_m),
+        distance_mode,
+        approach: ApproachParams::default(),
+    };
+    let task = TaskMachine::new(model, config)
+        .ok_or_else(|| TrialError::Enroll("no gripper IR".into()))?;
+    Ok(TrialSetup {
+        scenario,
+        goal,
+        goal_start,
+        task,
+        frames,
+    })
 }
 
 /// Runs one trial of `base` (randomized by `opts.seed`); textures resolve against `base_dir`.
@@ -113,30 +191,47 @@ pub fn run_trial(
         .world()
         .object_pose(&goal.id)
         .ok_or(TrialError::NoGoal)?;
-    let start = [scenario.start.x_m, scenario.start.y_m];
-    let plan = grasp_plan(model, &goal, &goal_start, start)?;
-    let goal_frame = sim
-        .render_at(&plan.camera_in_world)
-        .ok_or_else(|| TrialError::Enroll("no camera".into()))??;
-    let mut frames = vec![("goal".to_string(), goal_frame.clone())];
-    let goal_image =
-        GoalImage::from_frame(&goal_frame).map_err(|e| TrialError::Enroll(e.to_string()))?;
-    let native = model
-        .sensors
-        .camera("camera_optical")
-        .map(|c| c.intrinsics)
-        .ok_or_else(|| TrialError::Enroll("no camera_optical".into()))?;
-    let config = TaskConfig {
-        goal: goal_image,
-        goal_width_m: plan.width_m,
-        grasp_depth_m: plan.face_depth_m,
-        delivery_in_chair_m: Vector3::from(scenario.delivery.position_m),
-        distance_mode: opts.distance_mode,
-        approach: ApproachParams::default(),
+    let setup = prepare(model, scenario, goal_start, opts.distance_mode, |pose| {
+        sim.render_at(pose).unwrap_or_else(|| {
+            Err(BackendError::Device {
+                device: "camera".into(),
+                message: "no camera".into(),
+            })
+        })
+    })?;
+    let mut plant = SimPlant {
+        robot: Limiter::new(sim, LimiterConfig::default()),
     };
-    let mut task = TaskMachine::new(model, config)
-        .ok_or_else(|| TrialError::Enroll("no gripper IR".into()))?;
-    let mut robot = Limiter::new(sim, LimiterConfig::default());
+    Ok(drive(model, &mut plant, setup, opts))
+}
+
+/// Runs the read -> update -> write loop of a prepared trial on `plant` and judges the outcome.
+pub fn drive<P: TrialPlant>(
+    model: &RobotModel,
+    plant: &mut P,
+    setup: TrialSetup,
+    opts: &TrialOptions,
+) -> TrialOutcome {
+    drive_observed(model, plant, setup, opts, |_, _, _| {})
+}
+
+/// `drive`, calling `observe(plant, phase, t_s)` after every cycle's write (for tests that
+/// inject faults at a given phase).
+pub fn drive_observed<P: TrialPlant>(
+    model: &RobotModel,
+    plant: &mut P,
+    setup: TrialSetup,
+    opts: &TrialOptions,
+    mut observe: impl FnMut(&mut P, &Phase, f64),
+) -> TrialOutcome {
+    let TrialSetup {
+        scenario,
+        goal,
+        goal_start,
+        mut task,
+        mut frames,
+    } = setup;
+    let native = model.sensors.camera("camera_optical").map(|c| c.intrinsics);
     let mut operator = ScriptedOperator::default();
     let mut first_selection_t = None;
     let mut done_t = None;
@@ -145,9 +240,10 @@ pub fn run_trial(
     let mut teleop_s = 0.0;
     let mut last_frame: Option<CameraFrame> = None;
     loop {
-        let obs = match robot.read() {
+        let obs = match plant.robot().read() {
             Ok(o) => o,
             Err(e) => {
+                task.fault(t, e.to_string());
                 failure = Some((FailureCause::Fault, e.to_string()));
                 break;
             }
@@ -174,13 +270,19 @@ pub fn run_trial(
                     failure = Some((cause, detail));
                     break;
                 }
-                let world = robot.inner().world();
-                let camera = world.frame_pose(model, "camera_optical");
-                let center = world
-                    .object_pose(&goal.id)
-                    .map(|p| Point3::from(p.translation.vector));
-                let k = scaled_intrinsics(&native, frame.width_px, frame.height_px);
-                let click = camera.zip(center).and_then(|(c, p)| project(&c, &k, &p));
+                let (camera, center) = plant.with_world(|world| {
+                    (
+                        world.frame_pose(model, "camera_optical"),
+                        world
+                            .object_pose(&goal.id)
+                            .map(|p| Point3::from(p.translation.vector)),
+                    )
+                });
+                let k = native.map(|n| scaled_intrinsics(&n, frame.width_px, frame.height_px));
+                let click = camera
+                    .zip(center)
+                    .zip(k)
+                    .and_then(|((c, p), k)| project(&c, &k, &p));
                 if click.is_none() {
                     // Out of view: the operator turns the chair toward it first.
                     if let Some((cam, p)) = camera.zip(center) {
@@ -192,8 +294,11 @@ pub fn run_trial(
                             if let Some(jog) = operator.teleoperate() {
                                 teleop_s += CONTROL_PERIOD_S;
                                 if let Err(e) =
-                                    robot.write(&jog_command(model, &obs.arm_q_rad, &jog))
+                                    plant
+                                        .robot()
+                                        .write(&jog_command(model, &obs.arm_q_rad, &jog))
                                 {
+                                    task.fault(t, e.to_string());
                                     failure = Some((FailureCause::Fault, e.to_string()));
                                     break;
                                 }
@@ -234,16 +339,18 @@ pub fn run_trial(
                 }
             }
         }
-        if let Err(e) = robot.write(&command) {
+        if let Err(e) = plant.robot().write(&command) {
+            task.fault(t, e.to_string());
             failure = Some((FailureCause::Fault, e.to_string()));
             break;
         }
-        let world = robot.inner().world();
-        if let Some((link, what)) = world
-            .robot_contacts()
-            .into_iter()
-            .find(|(link, what)| !(what == &goal.id && GRIPPER_LINKS.contains(&link.as_str())))
-        {
+        observe(plant, task.phase(), t);
+        if let Some((link, what)) = plant.with_world(|world| {
+            world
+                .robot_contacts()
+                .into_iter()
+                .find(|(link, what)| !(what == &goal.id && GRIPPER_LINKS.contains(&link.as_str())))
+        }) {
             failure = Some((
                 FailureCause::Collision,
                 format!("{link} hit {what} at {t:.2} s"),
@@ -260,12 +367,16 @@ pub fn run_trial(
     if let Some(f) = last_frame {
         frames.push((format!("{:02}_final", frames.len()), f));
     }
-    let world = robot.inner().world();
-    let object = world
-        .object_pose(&goal.id)
-        .unwrap_or_else(Isometry3::identity);
+    let (object, chair_pose) = plant.with_world(|world| {
+        (
+            world
+                .object_pose(&goal.id)
+                .unwrap_or_else(Isometry3::identity),
+            world.chair_pose(),
+        )
+    });
     let success = failure.is_none() && {
-        let [x, y, yaw] = world.chair_pose();
+        let [x, y, yaw] = chair_pose;
         let chair = Isometry3::new(Vector3::new(x, y, 0.0), Vector3::z() * yaw);
         let delivery = chair
             * Point3::from(
@@ -314,10 +425,10 @@ pub fn run_trial(
         task_time_s: done_t.zip(first_selection_t).map(|(d, s)| d - s),
         selections: operator.selections,
     };
-    Ok(TrialOutcome {
+    TrialOutcome {
         report,
         weights: task.weights_log().to_vec(),
         velocities: task.velocities_log().to_vec(),
         frames,
-    })
+    }
 }

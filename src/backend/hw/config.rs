@@ -229,12 +229,18 @@ impl HwConfig {
 
     /// The LabJack's address.
     pub fn labjack_addr(&self) -> Result<SocketAddr, HwConfigError> {
-        Check { file: Path::new("hw.toml") }.address("labjack.address", &self.labjack.address)
+        Check {
+            file: Path::new("hw.toml"),
+        }
+        .address("labjack.address", &self.labjack.address)
     }
 
     /// The Galil's address.
     pub fn galil_addr(&self) -> Result<SocketAddr, HwConfigError> {
-        Check { file: Path::new("hw.toml") }.address("galil.address", &self.galil.address)
+        Check {
+            file: Path::new("hw.toml"),
+        }
+        .address("galil.address", &self.galil.address)
     }
 
     /// The IR channels in the order of `model.sensors.ir` (the order of `Observation::ir_volts`).
@@ -276,7 +282,12 @@ impl HwConfig {
                 format!("TDAC{} already drives the turn line", lj.speed_tdac),
             ));
         }
-        c.within("labjack.centre_tolerance_v", lj.centre_tolerance_v, 0.0, 2.0)?;
+        c.within(
+            "labjack.centre_tolerance_v",
+            lj.centre_tolerance_v,
+            0.0,
+            2.0,
+        )?;
         for sensor in &model.sensors.ir {
             if !lj.ir_ain.contains_key(&sensor.link) {
                 return Err(c.fail(
@@ -322,7 +333,10 @@ impl HwConfig {
             ));
         }
         let w = &self.wheels;
-        for (field, dio) in [("wheels.left_dio", w.left_dio), ("wheels.right_dio", w.right_dio)] {
+        for (field, dio) in [
+            ("wheels.left_dio", w.left_dio),
+            ("wheels.right_dio", w.right_dio),
+        ] {
             if dio % 2 != 0 || dio > 22 {
                 return Err(c.fail(
                     field,
@@ -347,7 +361,12 @@ impl HwConfig {
             }
         }
         c.nonzero("galil.gripper_counts_per_m", g.gripper_counts_per_m)?;
-        c.within("galil.gripper_jog_counts_s", g.gripper_jog_counts_s, 0.0, 1e7)?;
+        c.within(
+            "galil.gripper_jog_counts_s",
+            g.gripper_jog_counts_s,
+            0.0,
+            1e7,
+        )?;
         if !g.gripper_opening_at_zero_m.is_finite() {
             return Err(c.fail(
                 "galil.gripper_opening_at_zero_m",

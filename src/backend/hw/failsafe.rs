@@ -86,7 +86,10 @@ mod tests {
             t += 0.01;
             assert!(t < 0.2, "never tripped");
         }
-        assert!((t - FAILSAFE_TIMEOUT_S).abs() < 0.011, "tripped after {t} s");
+        assert!(
+            (t - FAILSAFE_TIMEOUT_S).abs() < 0.011,
+            "tripped after {t} s"
+        );
         assert!(!m.update(2, 0.01));
     }
 }

@@ -4,12 +4,12 @@
 //! wheel encoders; the arm's Galil motion controller is driven over its ASCII TCP protocol; the
 //! eye-in-hand webcam is read through OpenCV. Pin plan and device facts: wmra-facts.md.
 
-mod backend;
+// WIP mod backend;
 pub mod config;
 pub mod failsafe;
 pub mod galil;
 pub mod labjack;
 pub mod webcam;
 
-pub use backend::HardwareBackend;
+// WIP pub use backend::HardwareBackend;
 pub use config::{HwConfig, HwConfigError};
