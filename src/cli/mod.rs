@@ -1,6 +1,7 @@
 //! The `wmra` command line.
 
 mod check;
+mod hw;
 mod kinematics;
 mod list;
 mod render;
@@ -121,6 +122,24 @@ pub enum Command {
         #[command(flatten)]
         args: render::EnrollArgs,
     },
+    /// The hardware backend's devices.
+    Hw {
+        /// Robot description.
+        #[command(flatten)]
+        model: ModelArgs,
+        /// What to do.
+        #[command(subcommand)]
+        command: hw::HwCommand,
+    },
+    /// Run the simulator in real time behind emulators of the LabJack, the Galil and the camera.
+    Emulate {
+        /// Robot description.
+        #[command(flatten)]
+        model: ModelArgs,
+        /// The emulators.
+        #[command(flatten)]
+        args: hw::EmulateArgs,
+    },
     /// Run a batch of trials in parallel and summarize them beside the thesis's results.
     Trials {
         /// Robot description.
@@ -142,5 +161,7 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
         Command::Trials { model, args } => trial::run_batch_cli(model.load()?, &args),
         Command::Render { model, args } => render::render(model.load()?, &args),
         Command::Enroll { model, args } => render::enroll(model.load()?, &args),
+        Command::Hw { model, command } => hw::check(model.load()?, &command),
+        Command::Emulate { model, args } => hw::emulate(model.load()?, &args),
     }
 }

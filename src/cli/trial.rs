@@ -9,7 +9,9 @@ use crate::control::distance::DistanceMode;
 use crate::model::RobotModel;
 use crate::trial::batch::{run_batch, BatchSpec};
 use crate::trial::report::{summarize, table, write_trial};
+use crate::trial::hil::run_hil_trial;
 use crate::trial::runner::{run_trial, TrialOptions};
+use crate::backend::hw::HwConfig;
 
 /// Arguments of `wmra trial`.
 #[derive(Debug, clap::Args)]
@@ -26,6 +28,14 @@ pub struct TrialArgs {
     /// Distance estimate: `fused` (IR + apparent size) or `ir-only` (the thesis's Z = 0.5/V).
     #[arg(long, default_value = "fused", value_parser = ["fused", "ir-only"])]
     pub distance: String,
+    /// Backend: `sim` (the simulator, as fast as it runs) or `hw` (the hardware backend, in real
+    /// time, against the devices of `--config`; with an `[emulator]` section, against
+    /// emulators started in-process).
+    #[arg(long, default_value = "sim", value_parser = ["sim", "hw"])]
+    pub backend: String,
+    /// Hardware configuration for `--backend hw`.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
 }
 
 /// The standard trial options with the thesis's camera and the chosen distance estimate.
@@ -47,13 +57,30 @@ fn trial_options(model: &RobotModel, seed: u64, distance: &str) -> Result<TrialO
 
 /// Runs the trial and prints its outcome.
 pub fn run(model: RobotModel, args: &TrialArgs) -> Result<(), CliError> {
-    let scenario = Scenario::load(&args.scene)?;
-    let base_dir = args.scene.parent().map(PathBuf::from).unwrap_or_default();
-    let opts = trial_options(&model, args.seed.unwrap_or(scenario.seed), &args.distance)?;
-    let outcome = run_trial(&model, &scenario, &base_dir, &opts).map_err(|e| CliError::Usage {
-        flag: "--scene".into(),
-        problem: e.to_string(),
-    })?;
+    let outcome = if args.backend == "hw" {
+        let path = args.config.as_ref().ok_or_else(|| CliError::Usage {
+            flag: "--config".into(),
+            problem: "--backend hw needs a hardware configuration".into(),
+        })?;
+        let hw = HwConfig::load(path, &model).map_err(|e| CliError::Usage {
+            flag: "--config".into(),
+            problem: e.to_string(),
+        })?;
+        let config_dir = path.parent().map(PathBuf::from).unwrap_or_default();
+        let opts = trial_options(&model, args.seed.unwrap_or(1), &args.distance)?;
+        run_hil_trial(&model, &hw, &config_dir, &opts).map_err(|e| CliError::Usage {
+            flag: "--config".into(),
+            problem: e.to_string(),
+        })?
+    } else {
+        let scenario = Scenario::load(&args.scene)?;
+        let base_dir = args.scene.parent().map(PathBuf::from).unwrap_or_default();
+        let opts = trial_options(&model, args.seed.unwrap_or(scenario.seed), &args.distance)?;
+        run_trial(&model, &scenario, &base_dir, &opts).map_err(|e| CliError::Usage {
+            flag: "--scene".into(),
+            problem: e.to_string(),
+        })?
+    };
     write_trial(
         &args.out,
         &outcome.report,

@@ -4,3 +4,4 @@
 pub mod camera;
 pub mod galil;
 pub mod labjack;
+pub mod rig;

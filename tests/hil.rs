@@ -1,0 +1,205 @@
+//! Hardware-in-the-loop: the identical controller through `HardwareBackend` -> TCP -> the
+//! emulated LabJack, Galil and camera -> `SimWorld` in real time; and the safety faults.
+//! These run in real time, one at a time (a shared lock), so a loaded machine does not make
+//! the controller miss its deadlines.
+
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+use std::time::{Duration, Instant};
+
+use wmra::backend::hw::{HwConfig, HwConfigError};
+use wmra::backend::sim::CameraConfig;
+use wmra::control::task::Phase;
+use wmra::emulate::labjack::LabJackFault;
+use wmra::model::{default_sensors_path, default_urdf_path, RobotModel};
+use wmra::trial::hil::{run_hil_trial, start_hil, HilPlant};
+use wmra::trial::report::FailureCause;
+use wmra::trial::runner::{drive_observed, TrialOptions, TrialOutcome};
+
+static SERIAL: Mutex<()> = Mutex::new(());
+
+fn model() -> RobotModel {
+    let urdf = default_urdf_path();
+    RobotModel::load(&urdf, &default_sensors_path(&urdf)).unwrap()
+}
+
+fn hil_path() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/hil.toml")
+}
+
+fn config(m: &RobotModel) -> HwConfig {
+    HwConfig::load(&hil_path(), m).unwrap()
+}
+
+fn options(m: &RobotModel, seed: u64) -> TrialOptions {
+    let c = m.sensors.camera("camera_optical").unwrap();
+    TrialOptions::standard(seed, CameraConfig::thesis(&c.intrinsics))
+}
+
+/// Runs a HIL trial and calls `inject(plant)` once, 2 s into the approach; returns the outcome
+/// and when the fault was injected.
+fn trial_with_fault(inject: impl Fn(&HilPlant)) -> (TrialOutcome, Instant, HilPlantProbe) {
+    let m = model();
+    let hw = config(&m);
+    let dir = hil_path().parent().unwrap().to_path_buf();
+    let opts = options(&m, 7);
+    let (mut plant, setup) = start_hil(&m, &hw, &dir, &opts).expect("start");
+    let mut injected: Option<Instant> = None;
+    let mut approach_t: Option<f64> = None;
+    let outcome = drive_observed(&m, &mut plant, setup, &opts, |plant, phase, t| {
+        if *phase == Phase::Approach {
+            let since = *approach_t.get_or_insert(t);
+            if injected.is_none() && t - since > 2.0 {
+                inject(plant);
+                injected = Some(Instant::now());
+            }
+        }
+    });
+    let at = injected.expect("the approach began and the fault was injected");
+    // Let the stop deadline pass, then look at what the devices are doing.
+    let deadline = at + Duration::from_millis(100);
+    if let Some(left) = deadline.checked_duration_since(Instant::now()) {
+        std::thread::sleep(left);
+    }
+    let probe = HilPlantProbe::read(&plant, &hw);
+    (outcome, at, probe)
+}
+
+/// What the emulated devices show at one instant.
+#[derive(Debug)]
+struct HilPlantProbe {
+    /// The joystick lines the chair's controller reads (V), turn then speed.
+    tdac_v: [f64; 2],
+    /// The centre tap (V).
+    centre_v: f64,
+    /// Axes A-H still jogging.
+    jogging: [bool; 8],
+}
+
+impl HilPlantProbe {
+    fn read(plant: &HilPlant, hw: &HwConfig) -> HilPlantProbe {
+        let lj = plant.rig().labjack().state();
+        let lj = lj.lock().unwrap();
+        let g = plant.rig().galil().state();
+        let g = g.lock().unwrap();
+        HilPlantProbe {
+            tdac_v: [
+                lj.tdac_v[usize::from(hw.labjack.turn_tdac)],
+                lj.tdac_v[usize::from(hw.labjack.speed_tdac)],
+            ],
+            centre_v: lj.ain_v[usize::from(hw.labjack.centre_tap_ain)],
+            jogging: g.jogging,
+        }
+    }
+
+    fn assert_stopped(&self) {
+        for v in self.tdac_v {
+            assert!(
+                (v - self.centre_v).abs() < 1e-3,
+                "chair not at idle: {self:?}"
+            );
+        }
+        assert!(
+            self.jogging.iter().all(|j| !j),
+            "axes still moving: {self:?}"
+        );
+    }
+}
+
+fn assert_halted_with(outcome: &TrialOutcome, device: &str) {
+    let r = &outcome.report;
+    assert!(!r.success);
+    assert_eq!(r.cause, Some(FailureCause::Fault), "{r:?}");
+    assert!(r.detail.contains(device), "cause names {device}: {}", r.detail);
+    assert_eq!(
+        r.phases.last().map(|p| p.phase.as_str()),
+        Some("halted"),
+        "{:?}",
+        r.phases
+    );
+}
+
+#[test]
+fn a_trial_through_the_hardware_path_succeeds() {
+    let _one = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let m = model();
+    let hw = config(&m);
+    let dir = hil_path().parent().unwrap().to_path_buf();
+    let outcome = run_hil_trial(&m, &hw, &dir, &options(&m, 7)).expect("trial runs");
+    let r = &outcome.report;
+    assert!(r.success, "{:?}: {} ({:?})", r.cause, r.detail, r.phases);
+}
+
+#[test]
+fn killing_the_labjack_mid_approach_idles_the_chair_and_stops_every_axis() {
+    let _one = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let (outcome, _, probe) = trial_with_fault(|p| p.rig().labjack().kill());
+    assert_halted_with(&outcome, "labjack");
+    probe.assert_stopped();
+}
+
+#[test]
+fn a_malformed_modbus_reply_stops_the_robot() {
+    let _one = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let (outcome, _, probe) =
+        trial_with_fault(|p| p.rig().labjack().set_fault(LabJackFault::MalformedReplies));
+    assert_halted_with(&outcome, "labjack");
+    probe.assert_stopped();
+}
+
+#[test]
+fn a_galil_rejection_stops_the_robot_with_the_controllers_error_text() {
+    let _one = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let (outcome, _, probe) =
+        trial_with_fault(|p| p.rig().galil().inject_rejection(22, "Begin not valid while running"));
+    assert_halted_with(&outcome, "galil");
+    assert!(outcome.report.detail.contains("Begin not valid while running"));
+    probe.assert_stopped();
+}
+
+#[test]
+fn a_stalled_camera_stream_stops_the_robot() {
+    let _one = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let (outcome, _, _) = trial_with_fault(|p| p.rig().camera().set_stalled(true));
+    assert_halted_with(&outcome, "camera");
+    assert!(outcome.report.detail.contains("no frame"), "{}", outcome.report.detail);
+}
+
+fn hil_text_without(line_start: &str) -> String {
+    std::fs::read_to_string(hil_path())
+        .unwrap()
+        .lines()
+        .filter(|l| !l.trim_start().starts_with(line_start))
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
+#[test]
+fn a_config_missing_an_ir_channel_is_refused_naming_the_field() {
+    let m = model();
+    let text = hil_text_without("ir_gripper");
+    let err = HwConfig::parse(Path::new("hw.toml"), &text, &m).unwrap_err();
+    assert!(matches!(err, HwConfigError::Invalid { .. }), "{err}");
+    assert!(err.to_string().contains("labjack.ir_ain.ir_gripper"), "{err}");
+}
+
+#[test]
+fn a_config_without_a_joystick_calibration_is_refused() {
+    let m = model();
+    let text = std::fs::read_to_string(hil_path()).unwrap();
+    let cut = text.replace("[joystick]", "[joystick_unused]");
+    let err = HwConfig::parse(Path::new("hw.toml"), &cut, &m).unwrap_err();
+    assert!(err.to_string().contains("hw.toml"), "{err}");
+    assert!(err.to_string().contains("joystick"), "{err}");
+}
+
+#[test]
+fn an_offset_beyond_one_volt_in_the_calibration_is_refused() {
+    let m = model();
+    let text = std::fs::read_to_string(hil_path())
+        .unwrap()
+        .replace("max_offset_v = 1.0", "max_offset_v = 1.5");
+    let err = HwConfig::parse(Path::new("hw.toml"), &text, &m).unwrap_err();
+    assert!(err.to_string().contains("joystick.max_offset_v"), "{err}");
+    assert!(err.to_string().contains("1.5"), "{err}");
+}
