@@ -3,3 +3,4 @@
 
 pub mod galil;
 pub mod labjack;
+pub mod t7_registers;

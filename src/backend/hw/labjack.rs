@@ -1,1 +1,394 @@
 //! LabJack T7/T4 client over Modbus TCP (tokio-modbus).
+//!
+//! [`LabJack`] is blocking: it drives tokio-modbus's synchronous TCP client, whose every request
+//! is bounded by the timeout given at [`LabJack::connect`]. Register addresses and the word
+//! encoding are in [`super::t7_map`]. After a [`LabJackError::Timeout`] or
+//! [`LabJackError::Io`] the connection's state is unknown; drop the client and connect again.
+
+use std::borrow::Cow;
+use std::io;
+use std::net::SocketAddr;
+use std::time::Duration;
+
+use tokio_modbus::client::sync::{self, Client as _};
+use tokio_modbus::{Request, Response};
+
+pub use super::t7_map::{f32_to_words, u32_to_words, words_to_f32, words_to_u32};
+use super::t7_map::{
+    register_name, AIN0, AIN_COUNT, DAC0, DAC_RANGE_V, DIO0_EF_ENABLE, DIO0_EF_INDEX,
+    DIO0_EF_READ_A, DIO_COUNT, EF_INDEX_QUADRATURE, FIRMWARE_VERSION, PRODUCT_ID, SERIAL_NUMBER,
+    TDAC0, TDAC_RANGE_V,
+};
+
+/// A LabJack failure; each names the device's address or register and the value at fault.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum LabJackError {
+    /// The TCP connection to the LabJack could not be opened.
+    #[error("LabJack at {addr}: cannot connect: {message}")]
+    Connect {
+        /// The address dialled.
+        addr: SocketAddr,
+        /// Why it failed.
+        message: String,
+    },
+    /// The LabJack did not answer a request within the timeout.
+    #[error("LabJack register {register}: no reply within {timeout:?}")]
+    Timeout {
+        /// The register requested (name and Modbus address).
+        register: String,
+        /// The timeout that elapsed.
+        timeout: Duration,
+    },
+    /// The transport failed mid-request (connection closed or reset, e.g. power or cable lost).
+    #[error("LabJack register {register}: connection failed: {message}")]
+    Io {
+        /// The register requested (name and Modbus address).
+        register: String,
+        /// What the transport reported.
+        message: String,
+    },
+    /// The LabJack answered with a Modbus exception.
+    #[error("LabJack register {register}: Modbus exception {code}: {message}")]
+    Exception {
+        /// The register requested (name and Modbus address).
+        register: String,
+        /// The Modbus exception code (2: illegal data address, ...).
+        code: u8,
+        /// The exception's meaning.
+        message: String,
+    },
+    /// The LabJack's reply could not be decoded or did not match the request.
+    #[error("LabJack register {register}: malformed reply: {detail}")]
+    Malformed {
+        /// The register requested (name and Modbus address).
+        register: String,
+        /// What was wrong with the reply.
+        detail: String,
+    },
+    /// PRODUCT_ID is neither 7 (T7) nor 4 (T4).
+    #[error("LabJack PRODUCT_ID (60000) is {value}; expected 7 (T7) or 4 (T4)")]
+    WrongProduct {
+        /// The PRODUCT_ID read.
+        value: f64,
+    },
+    /// A value (volts, channel or DIO number) was refused before anything was sent.
+    #[error("LabJack register {register}: value {value} out of range {allowed}")]
+    OutOfRange {
+        /// The register that would have been written or read.
+        register: String,
+        /// The value refused.
+        value: f64,
+        /// The accepted range, in words.
+        allowed: String,
+    },
+}
+
+/// What a LabJack reports about itself at connect.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LabJackInfo {
+    /// The product: 7 for a T7, 4 for a T4.
+    pub product_id: u8,
+    /// The serial number.
+    pub serial: u32,
+    /// The firmware version (e.g. 1.0299).
+    pub firmware: f64,
+}
+
+/// A connected LabJack T7/T4; every call blocks for at most the connect timeout.
+pub struct LabJack {
+    ctx: sync::Context,
+    info: LabJackInfo,
+    timeout: Duration,
+}
+
+impl std::fmt::Debug for LabJack {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("LabJack")
+            .field("info", &self.info)
+            .field("timeout", &self.timeout)
+            .finish_non_exhaustive()
+    }
+}
+
+impl LabJack {
+    /// Connects to the LabJack at `addr`, bounding the connect and every later request by
+    /// `timeout`, and reads PRODUCT_ID, SERIAL_NUMBER and FIRMWARE_VERSION. Anything but a T7 or
+    /// a T4 is refused with [`LabJackError::WrongProduct`].
+    pub fn connect(addr: SocketAddr, timeout: Duration) -> Result<LabJack, LabJackError> {
+        if timeout.is_zero() {
+            return Err(LabJackError::Connect {
+                addr,
+                message: "timeout must be positive".to_owned(),
+            });
+        }
+        let ctx = sync::tcp::connect_with_timeout(addr, Some(timeout)).map_err(|e| {
+            LabJackError::Connect {
+                addr,
+                message: e.to_string(),
+            }
+        })?;
+        let mut labjack = LabJack {
+            ctx,
+            info: LabJackInfo {
+                product_id: 0,
+                serial: 0,
+                firmware: 0.0,
+            },
+            timeout,
+        };
+        let product = labjack.read_f32(PRODUCT_ID)?;
+        let product_id = if product == 7.0 {
+            7
+        } else if product == 4.0 {
+            4
+        } else {
+            return Err(LabJackError::WrongProduct {
+                value: f64::from(product),
+            });
+        };
+        let serial = labjack.read_u32(SERIAL_NUMBER)?;
+        let firmware = f64::from(labjack.read_f32(FIRMWARE_VERSION)?);
+        labjack.info = LabJackInfo {
+            product_id,
+            serial,
+            firmware,
+        };
+        tracing::info!(%addr, product_id, serial, firmware, "LabJack connected");
+        Ok(labjack)
+    }
+
+    /// What the LabJack reported at connect.
+    pub fn info(&self) -> &LabJackInfo {
+        &self.info
+    }
+
+    /// Reads the analog inputs `channels` (V), in the order given, with one request spanning the
+    /// lowest to the highest channel. An empty list sends nothing.
+    pub fn read_ain(&mut self, channels: &[u16]) -> Result<Vec<f64>, LabJackError> {
+        let (Some(&lo), Some(&hi)) = (channels.iter().min(), channels.iter().max()) else {
+            return Ok(Vec::new());
+        };
+        if hi >= AIN_COUNT {
+            return Err(LabJackError::OutOfRange {
+                register: format!("AIN{hi}"),
+                value: f64::from(hi),
+                allowed: format!("AIN0..AIN{}", AIN_COUNT - 1),
+            });
+        }
+        let words = self.read_words(AIN0 + 2 * lo, 2 * (hi - lo + 1))?;
+        Ok(channels
+            .iter()
+            .map(|&ch| {
+                let i = usize::from(2 * (ch - lo));
+                f64::from(words_to_f32([words[i], words[i + 1]]))
+            })
+            .collect())
+    }
+
+    /// Sets the LJTick-DAC's outputs TDAC0 and TDAC1 (V) in one request. Non-finite values or
+    /// values outside 0..10 V are refused before anything is sent.
+    pub fn write_tdac(&mut self, tdac0_v: f64, tdac1_v: f64) -> Result<(), LabJackError> {
+        check_volts(TDAC0, tdac0_v, TDAC_RANGE_V)?;
+        check_volts(TDAC0 + 2, tdac1_v, TDAC_RANGE_V)?;
+        let [a, b] = f32_to_words(tdac0_v as f32);
+        let [c, d] = f32_to_words(tdac1_v as f32);
+        self.write_words(TDAC0, &[a, b, c, d])
+    }
+
+    /// Sets the T7's own DAC0 or DAC1 (`channel` 0 or 1) to `volts`. Non-finite values or values
+    /// outside 0..5 V are refused before anything is sent.
+    pub fn write_dac(&mut self, channel: u16, volts: f64) -> Result<(), LabJackError> {
+        if channel > 1 {
+            return Err(LabJackError::OutOfRange {
+                register: format!("DAC{channel}"),
+                value: f64::from(channel),
+                allowed: "DAC0..DAC1".to_owned(),
+            });
+        }
+        let address = DAC0 + 2 * channel;
+        check_volts(address, volts, DAC_RANGE_V)?;
+        self.write_words(address, &f32_to_words(volts as f32))
+    }
+
+    /// Configures DIO `dio_a` (even) and `dio_a + 1` as a quadrature input: EF_ENABLE = 0 on
+    /// both, EF_INDEX = 10 on both, then EF_ENABLE = 1 on both.
+    pub fn enable_quadrature(&mut self, dio_a: u16) -> Result<(), LabJackError> {
+        check_quadrature_pin(dio_a)?;
+        self.write_words(DIO0_EF_ENABLE + 2 * dio_a, &[0, 0, 0, 0])?;
+        let [hi, lo] = u32_to_words(EF_INDEX_QUADRATURE);
+        self.write_words(DIO0_EF_INDEX + 2 * dio_a, &[hi, lo, hi, lo])?;
+        self.write_words(DIO0_EF_ENABLE + 2 * dio_a, &[0, 1, 0, 1])
+    }
+
+    /// Reads the signed count of the quadrature input on `dio_a` (even) and `dio_a + 1`
+    /// (DIO`dio_a`_EF_READ_A as two's complement).
+    pub fn read_quadrature(&mut self, dio_a: u16) -> Result<i32, LabJackError> {
+        check_quadrature_pin(dio_a)?;
+        Ok(self.read_u32(DIO0_EF_READ_A + 2 * dio_a)? as i32)
+    }
+
+    /// Reads the 32-bit register at `address` as raw words, high word first.
+    pub fn read_raw(&mut self, address: u16) -> Result<[u16; 2], LabJackError> {
+        let words = self.read_words(address, 2)?;
+        Ok([words[0], words[1]])
+    }
+
+    fn read_f32(&mut self, address: u16) -> Result<f32, LabJackError> {
+        self.read_raw(address).map(words_to_f32)
+    }
+
+    fn read_u32(&mut self, address: u16) -> Result<u32, LabJackError> {
+        self.read_raw(address).map(words_to_u32)
+    }
+
+    /// Reads `count` registers from `address` (function 3), checking the reply's length.
+    fn read_words(&mut self, address: u16, count: u16) -> Result<Vec<u16>, LabJackError> {
+        let reply = self.ctx.call(Request::ReadHoldingRegisters(address, count));
+        match self.check(address, reply)? {
+            Response::ReadHoldingRegisters(words) if words.len() == usize::from(count) => Ok(words),
+            Response::ReadHoldingRegisters(words) => Err(LabJackError::Malformed {
+                register: register_name(address),
+                detail: format!("asked for {count} registers, got {}", words.len()),
+            }),
+            other => Err(unexpected(address, &other)),
+        }
+    }
+
+    /// Writes `words` from `address` (function 16), checking the echoed address and count.
+    fn write_words(&mut self, address: u16, words: &[u16]) -> Result<(), LabJackError> {
+        let count = words.len();
+        let reply = self.ctx.call(Request::WriteMultipleRegisters(
+            address,
+            Cow::Borrowed(words),
+        ));
+        match self.check(address, reply)? {
+            Response::WriteMultipleRegisters(a, n) if a == address && usize::from(n) == count => {
+                Ok(())
+            }
+            Response::WriteMultipleRegisters(a, n) => Err(LabJackError::Malformed {
+                register: register_name(address),
+                detail: format!(
+                    "wrote {count} registers at {address}, reply acknowledged {n} at {a}"
+                ),
+            }),
+            other => Err(unexpected(address, &other)),
+        }
+    }
+
+    /// Maps a tokio-modbus result to a response or an error naming the register.
+    fn check(
+        &self,
+        address: u16,
+        reply: tokio_modbus::Result<Response>,
+    ) -> Result<Response, LabJackError> {
+        let register = register_name(address);
+        match reply {
+            Ok(Ok(response)) => Ok(response),
+            Ok(Err(code)) => Err(LabJackError::Exception {
+                register,
+                code: u8::from(code),
+                message: exception_text(u8::from(code)).to_owned(),
+            }),
+            Err(tokio_modbus::Error::Protocol(e)) => Err(LabJackError::Malformed {
+                register,
+                detail: e.to_string(),
+            }),
+            Err(tokio_modbus::Error::Transport(e)) => Err(match e.kind() {
+                io::ErrorKind::TimedOut => LabJackError::Timeout {
+                    register,
+                    timeout: self.timeout,
+                },
+                io::ErrorKind::InvalidData => LabJackError::Malformed {
+                    register,
+                    detail: e.to_string(),
+                },
+                // tokio-modbus reports a socket closed by the peer as the last OS error,
+                // which then reads "Success"; say what happened instead.
+                _ if e.raw_os_error() == Some(0) => LabJackError::Io {
+                    register,
+                    message: "connection closed by the device".to_owned(),
+                },
+                _ => LabJackError::Io {
+                    register,
+                    message: e.to_string(),
+                },
+            }),
+        }
+    }
+}
+
+/// The error for a well-formed reply of the wrong kind.
+fn unexpected(address: u16, response: &Response) -> LabJackError {
+    LabJackError::Malformed {
+        register: register_name(address),
+        detail: format!("unexpected reply {response:?}"),
+    }
+}
+
+/// Refuses non-finite volts or volts outside `range` for the register at `address`.
+fn check_volts(address: u16, volts: f64, range: (f64, f64)) -> Result<(), LabJackError> {
+    if volts.is_finite() && (range.0..=range.1).contains(&volts) {
+        Ok(())
+    } else {
+        Err(LabJackError::OutOfRange {
+            register: register_name(address),
+            value: volts,
+            allowed: format!("{} V..{} V", range.0, range.1),
+        })
+    }
+}
+
+/// Refuses a quadrature pin pair that is not an even DIO and its odd neighbour.
+fn check_quadrature_pin(dio_a: u16) -> Result<(), LabJackError> {
+    if dio_a % 2 == 0 && dio_a + 1 < DIO_COUNT {
+        Ok(())
+    } else {
+        Err(LabJackError::OutOfRange {
+            register: format!("DIO{dio_a}_EF_INDEX"),
+            value: f64::from(dio_a),
+            allowed: format!("an even DIO 0..{} (with the next odd one)", DIO_COUNT - 3),
+        })
+    }
+}
+
+/// The meaning of a Modbus exception code.
+fn exception_text(code: u8) -> &'static str {
+    match code {
+        1 => "illegal function",
+        2 => "illegal data address",
+        3 => "illegal data value",
+        4 => "server device failure",
+        5 => "acknowledge",
+        6 => "server device busy",
+        8 => "memory parity error",
+        10 => "gateway path unavailable",
+        11 => "gateway target device failed to respond",
+        _ => "unknown exception",
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn volts_outside_range_or_not_finite_are_refused() {
+        assert!(check_volts(TDAC0, 0.0, TDAC_RANGE_V).is_ok());
+        assert!(check_volts(TDAC0, 10.0, TDAC_RANGE_V).is_ok());
+        for bad in [-0.01, 10.01, f64::NAN, f64::INFINITY] {
+            let err = check_volts(TDAC0, bad, TDAC_RANGE_V).unwrap_err();
+            assert!(
+                matches!(&err, LabJackError::OutOfRange { register, .. } if register == "TDAC0 (30000)"),
+                "{err}"
+            );
+        }
+    }
+
+    #[test]
+    fn quadrature_pins_must_be_an_even_odd_pair() {
+        assert!(check_quadrature_pin(2).is_ok());
+        assert!(check_quadrature_pin(20).is_ok());
+        assert!(check_quadrature_pin(3).is_err());
+        assert!(check_quadrature_pin(22).is_err());
+    }
+}

@@ -6,3 +6,4 @@
 
 pub mod galil;
 pub mod labjack;
+pub mod t7_map;

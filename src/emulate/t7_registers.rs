@@ -1,0 +1,290 @@
+//! The emulated LabJack T7's state and how its Modbus registers read and write it.
+//!
+//! Every mapped register is 32 bits (two Modbus addresses, high word first, see
+//! [`crate::backend::hw::t7_map`]). Reads may start or end on either half of a register; writes
+//! must cover whole registers. A request is applied entirely or not at all.
+
+use tokio_modbus::ExceptionCode;
+
+use crate::backend::hw::t7_map::{
+    f32_to_words, u32_to_words, words_to_f32, words_to_u32, AIN0, AIN_COUNT, DAC0, DAC_RANGE_V,
+    DIO0_EF_ENABLE, DIO0_EF_INDEX, DIO0_EF_READ_A, DIO_COUNT, DIO_STATE, EF_INDEX_QUADRATURE,
+    FIRMWARE_VERSION, PRODUCT_ID, SERIAL_NUMBER, TDAC0, TDAC_RANGE_V,
+};
+
+/// The most registers one Modbus read may ask for.
+const MAX_READ_REGISTERS: u16 = 125;
+/// The number of DIO lines as an array length.
+const DIOS: usize = DIO_COUNT as usize;
+
+/// What the emulated T7 measures and outputs. The simulator writes the inputs (`ain_v`,
+/// `quadrature`) and reads the outputs (`tdac_v`, `dac_v`, `dio_state`) each step.
+#[derive(Debug, Clone, PartialEq)]
+pub struct T7State {
+    /// Voltage on AIN0..AIN13 (V).
+    pub ain_v: [f64; 14],
+    /// LJTick-DAC outputs TDAC0, TDAC1 (V, 0..10).
+    pub tdac_v: [f64; 2],
+    /// The T7's own DAC0, DAC1 outputs (V, 0..5).
+    pub dac_v: [f64; 2],
+    /// DIO_STATE: bit n is the level of DIO n.
+    pub dio_state: u32,
+    /// Quadrature count of the input whose A phase is DIO n, indexed by that (even) DIO
+    /// (counts). Read through DIOn_EF_READ_A only while the pair is configured as quadrature.
+    pub quadrature: [i32; 23],
+    /// DIOn_EF_ENABLE (0 or 1).
+    pub ef_enable: [u32; 23],
+    /// DIOn_EF_INDEX (10 = quadrature input).
+    pub ef_index: [u32; 23],
+    /// PRODUCT_ID (7.0 for a T7, 4.0 for a T4).
+    pub product_id: f64,
+    /// SERIAL_NUMBER.
+    pub serial: u32,
+    /// FIRMWARE_VERSION.
+    pub firmware: f64,
+}
+
+impl Default for T7State {
+    /// A T7 with every input at 0 and every output off.
+    fn default() -> Self {
+        T7State {
+            ain_v: [0.0; 14],
+            tdac_v: [0.0; 2],
+            dac_v: [0.0; 2],
+            dio_state: 0,
+            quadrature: [0; DIOS],
+            ef_enable: [0; DIOS],
+            ef_index: [0; DIOS],
+            product_id: 7.0,
+            serial: 470_010_000,
+            firmware: 1.0299,
+        }
+    }
+}
+
+/// One 32-bit register of the map.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Register {
+    Ain(usize),
+    Dac(usize),
+    Tdac(usize),
+    DioState,
+    EfReadA(usize),
+    EfEnable(usize),
+    EfIndex(usize),
+    ProductId,
+    Firmware,
+    Serial,
+}
+
+impl Register {
+    /// The register starting at the even address `base`, if mapped.
+    fn at(base: u16) -> Option<Register> {
+        let index = |first: u16| usize::from((base - first) / 2);
+        let within = |first: u16, count: u16| (first..first + 2 * count).contains(&base);
+        Some(match base {
+            _ if within(AIN0, AIN_COUNT) => Register::Ain(index(AIN0)),
+            _ if within(DAC0, 2) => Register::Dac(index(DAC0)),
+            _ if within(TDAC0, 2) => Register::Tdac(index(TDAC0)),
+            DIO_STATE => Register::DioState,
+            _ if within(DIO0_EF_READ_A, DIO_COUNT) => Register::EfReadA(index(DIO0_EF_READ_A)),
+            _ if within(DIO0_EF_ENABLE, DIO_COUNT) => Register::EfEnable(index(DIO0_EF_ENABLE)),
+            _ if within(DIO0_EF_INDEX, DIO_COUNT) => Register::EfIndex(index(DIO0_EF_INDEX)),
+            PRODUCT_ID => Register::ProductId,
+            FIRMWARE_VERSION => Register::Firmware,
+            SERIAL_NUMBER => Register::Serial,
+            _ => return None,
+        })
+    }
+}
+
+impl T7State {
+    /// Reads `count` (1..=125) registers from `address`, as function 3 or 4 would.
+    ///
+    /// Unmapped addresses answer exception 2 (illegal data address). DIOn_EF_READ_A answers
+    /// exception 4 (server device failure) unless DIO n (even) and DIO n+1 both have
+    /// EF_ENABLE = 1 and EF_INDEX = 10.
+    pub fn read_registers(&self, address: u16, count: u16) -> Result<Vec<u16>, ExceptionCode> {
+        if count == 0 || count > MAX_READ_REGISTERS {
+            return Err(ExceptionCode::IllegalDataValue);
+        }
+        if u32::from(address) + u32::from(count) > 0x1_0000 {
+            return Err(ExceptionCode::IllegalDataAddress);
+        }
+        (address..address + count)
+            .map(|a| {
+                let register = Register::at(a & !1).ok_or(ExceptionCode::IllegalDataAddress)?;
+                Ok(u32_to_words(self.read(register)?)[usize::from(a & 1)])
+            })
+            .collect()
+    }
+
+    /// Writes `words` from `address`, as function 16 would: whole 32-bit registers only (else
+    /// exception 2), all or nothing.
+    ///
+    /// Read-only or unmapped registers answer exception 2; values the device would refuse
+    /// (volts outside the output's range, EF_ENABLE other than 0/1, EF_INDEX changed while
+    /// EF_ENABLE = 1) answer exception 3 (illegal data value).
+    pub fn write_registers(&mut self, address: u16, words: &[u16]) -> Result<(), ExceptionCode> {
+        if address % 2 != 0 || words.is_empty() || words.len() % 2 != 0 {
+            return Err(ExceptionCode::IllegalDataAddress);
+        }
+        if u32::from(address) + words.len() as u32 > 0x1_0000 {
+            return Err(ExceptionCode::IllegalDataAddress);
+        }
+        let mut next = self.clone();
+        for (base, pair) in (address..).step_by(2).zip(words.chunks_exact(2)) {
+            let register = Register::at(base).ok_or(ExceptionCode::IllegalDataAddress)?;
+            next.write(register, words_to_u32([pair[0], pair[1]]))?;
+        }
+        *self = next;
+        Ok(())
+    }
+
+    /// True when DIO `dio_a` (even) and `dio_a + 1` are both enabled as a quadrature input.
+    pub fn quadrature_enabled(&self, dio_a: usize) -> bool {
+        dio_a % 2 == 0
+            && dio_a + 1 < DIOS
+            && [dio_a, dio_a + 1]
+                .iter()
+                .all(|&d| self.ef_enable[d] == 1 && self.ef_index[d] == EF_INDEX_QUADRATURE)
+    }
+
+    fn read(&self, register: Register) -> Result<u32, ExceptionCode> {
+        let float = |v: f64| words_to_u32(f32_to_words(v as f32));
+        Ok(match register {
+            Register::Ain(n) => float(self.ain_v[n]),
+            Register::Dac(n) => float(self.dac_v[n]),
+            Register::Tdac(n) => float(self.tdac_v[n]),
+            Register::DioState => self.dio_state,
+            Register::EfReadA(n) if self.quadrature_enabled(n) => self.quadrature[n] as u32,
+            Register::EfReadA(_) => return Err(ExceptionCode::ServerDeviceFailure),
+            Register::EfEnable(n) => self.ef_enable[n],
+            Register::EfIndex(n) => self.ef_index[n],
+            Register::ProductId => float(self.product_id),
+            Register::Firmware => float(self.firmware),
+            Register::Serial => self.serial,
+        })
+    }
+
+    fn write(&mut self, register: Register, value: u32) -> Result<(), ExceptionCode> {
+        let volts = |range: (f64, f64)| {
+            let v = f64::from(words_to_f32(u32_to_words(value)));
+            if v.is_finite() && (range.0..=range.1).contains(&v) {
+                Ok(v)
+            } else {
+                Err(ExceptionCode::IllegalDataValue)
+            }
+        };
+        match register {
+            Register::Dac(n) => self.dac_v[n] = volts(DAC_RANGE_V)?,
+            Register::Tdac(n) => self.tdac_v[n] = volts(TDAC_RANGE_V)?,
+            Register::DioState => self.dio_state = value & ((1 << DIO_COUNT) - 1),
+            Register::EfEnable(n) if value <= 1 => self.ef_enable[n] = value,
+            Register::EfIndex(n) if self.ef_enable[n] == 0 => self.ef_index[n] = value,
+            Register::EfEnable(_) | Register::EfIndex(_) => {
+                return Err(ExceptionCode::IllegalDataValue)
+            }
+            Register::Ain(_)
+            | Register::EfReadA(_)
+            | Register::ProductId
+            | Register::Firmware
+            | Register::Serial => return Err(ExceptionCode::IllegalDataAddress),
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ain_reads_as_big_endian_float_words() {
+        let mut s = T7State::default();
+        s.ain_v[1] = 1.0;
+        assert_eq!(s.read_registers(2, 2), Ok(vec![0x3F80, 0x0000]));
+        // A read may start on a register's low word.
+        assert_eq!(s.read_registers(3, 1), Ok(vec![0x0000]));
+    }
+
+    #[test]
+    fn unmapped_and_read_only_addresses_answer_exception_2() {
+        let mut s = T7State::default();
+        assert_eq!(
+            s.read_registers(1234, 2),
+            Err(ExceptionCode::IllegalDataAddress)
+        );
+        assert_eq!(
+            s.write_registers(PRODUCT_ID, &[0x4080, 0]),
+            Err(ExceptionCode::IllegalDataAddress)
+        );
+        assert_eq!(
+            s.write_registers(TDAC0 + 1, &[0, 0]),
+            Err(ExceptionCode::IllegalDataAddress)
+        );
+        assert_eq!(s.product_id, 7.0);
+    }
+
+    #[test]
+    fn writes_are_all_or_nothing() {
+        let mut s = T7State::default();
+        let [a, b] = f32_to_words(2.0);
+        let [c, d] = f32_to_words(11.0);
+        assert_eq!(
+            s.write_registers(TDAC0, &[a, b, c, d]),
+            Err(ExceptionCode::IllegalDataValue)
+        );
+        assert_eq!(s.tdac_v, [0.0, 0.0]);
+        assert_eq!(s.write_registers(TDAC0, &[a, b, a, b]), Ok(()));
+        assert_eq!(s.tdac_v, [2.0, 2.0]);
+    }
+
+    #[test]
+    fn quadrature_reads_only_when_both_pins_are_configured() {
+        let mut s = T7State::default();
+        s.quadrature[2] = -5;
+        assert_eq!(
+            s.read_registers(DIO0_EF_READ_A + 4, 2),
+            Err(ExceptionCode::ServerDeviceFailure)
+        );
+        s.write_registers(DIO0_EF_INDEX + 4, &[0, 10, 0, 10])
+            .unwrap();
+        s.write_registers(DIO0_EF_ENABLE + 4, &[0, 1]).unwrap();
+        assert!(!s.quadrature_enabled(2));
+        s.write_registers(DIO0_EF_ENABLE + 6, &[0, 1]).unwrap();
+        assert!(s.quadrature_enabled(2));
+        assert_eq!(
+            s.read_registers(DIO0_EF_READ_A + 4, 2),
+            Ok(u32_to_words(-5_i32 as u32).to_vec())
+        );
+    }
+
+    #[test]
+    fn ef_index_cannot_change_while_enabled() {
+        let mut s = T7State::default();
+        s.write_registers(DIO0_EF_ENABLE, &[0, 1]).unwrap();
+        assert_eq!(
+            s.write_registers(DIO0_EF_INDEX, &[0, 10]),
+            Err(ExceptionCode::IllegalDataValue)
+        );
+        assert_eq!(
+            s.write_registers(DIO0_EF_ENABLE, &[0, 2]),
+            Err(ExceptionCode::IllegalDataValue)
+        );
+    }
+
+    #[test]
+    fn read_count_is_bounded() {
+        let s = T7State::default();
+        assert_eq!(s.read_registers(0, 0), Err(ExceptionCode::IllegalDataValue));
+        assert_eq!(
+            s.read_registers(0, 126),
+            Err(ExceptionCode::IllegalDataValue)
+        );
+        assert_eq!(
+            s.read_registers(65535, 2),
+            Err(ExceptionCode::IllegalDataAddress)
+        );
+    }
+}
