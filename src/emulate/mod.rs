@@ -2,5 +2,6 @@
 //! and for `wmra emulate`.
 
 pub mod galil;
+pub mod galil_commands;
 pub mod labjack;
 pub mod t7_registers;
