@@ -302,15 +302,17 @@ impl LabJack {
                     register,
                     detail: e.to_string(),
                 },
-                // tokio-modbus reports a socket closed by the peer as the last OS error,
-                // which then reads "Success"; say what happened instead.
-                _ if e.raw_os_error() == Some(0) => LabJackError::Io {
+                // Raised while decoding a complete frame whose PDU is cut short (a closed
+                // socket is reported differently, below).
+                io::ErrorKind::UnexpectedEof => LabJackError::Malformed {
                     register,
-                    message: "connection closed by the device".to_owned(),
+                    detail: format!("reply too short: {e}"),
                 },
+                // tokio-modbus reports a socket closed by the device as whatever the last OS
+                // error was (often unrelated), so say plainly that the connection is gone.
                 _ => LabJackError::Io {
                     register,
-                    message: e.to_string(),
+                    message: format!("connection lost (transport reported: {e})"),
                 },
             }),
         }

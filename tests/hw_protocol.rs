@@ -1,0 +1,492 @@
+//! The hardware clients against their emulators on loopback: the LabJack T7 over Modbus TCP and
+//! the Galil over its ASCII protocol, including the faults a client must survive.
+
+use std::io::{Read, Write};
+use std::net::{SocketAddr, TcpListener};
+use std::time::{Duration, Instant};
+
+use wmra::backend::hw::galil::{Galil, GalilError};
+use wmra::backend::hw::labjack::{f32_to_words, LabJack, LabJackError};
+use wmra::backend::hw::t7_map::AIN0;
+use wmra::emulate::galil::GalilEmulator;
+use wmra::emulate::labjack::{LabJackEmulator, LabJackFault};
+
+const TIMEOUT: Duration = Duration::from_millis(500);
+
+fn loopback() -> SocketAddr {
+    "127.0.0.1:0".parse().expect("loopback address")
+}
+
+fn labjack() -> (LabJackEmulator, LabJack) {
+    let emulator = LabJackEmulator::start(loopback()).expect("LabJack emulator starts");
+    let client = LabJack::connect(emulator.local_addr(), TIMEOUT).expect("LabJack connects");
+    (emulator, client)
+}
+
+fn galil() -> (GalilEmulator, Galil) {
+    let emulator = GalilEmulator::start(loopback()).expect("Galil emulator starts");
+    let client = Galil::connect(emulator.local_addr(), TIMEOUT).expect("Galil connects");
+    (emulator, client)
+}
+
+/// Asserts that `call` failed, and within the timeout plus a second.
+fn assert_bounded<T: std::fmt::Debug, E>(started: Instant, result: Result<T, E>) -> E {
+    let elapsed = started.elapsed();
+    assert!(
+        elapsed < TIMEOUT + Duration::from_secs(1),
+        "took {elapsed:?}"
+    );
+    result.expect_err("the call must fail")
+}
+
+// ---- LabJack ----
+
+#[test]
+fn labjack_connect_reads_product_serial_and_firmware() {
+    let emulator = LabJackEmulator::start(loopback()).unwrap();
+    {
+        let state = emulator.state();
+        let mut s = state.lock().unwrap();
+        s.serial = 470_012_345;
+        s.firmware = 1.0299;
+    }
+    let client = LabJack::connect(emulator.local_addr(), TIMEOUT).unwrap();
+    let info = client.info();
+    assert_eq!(info.product_id, 7);
+    assert_eq!(info.serial, 470_012_345);
+    assert!((info.firmware - 1.0299).abs() < 1e-6, "{}", info.firmware);
+}
+
+#[test]
+fn labjack_t4_is_accepted_and_other_products_are_rejected() {
+    let emulator = LabJackEmulator::start(loopback()).unwrap();
+    emulator.state().lock().unwrap().product_id = 4.0;
+    let t4 = LabJack::connect(emulator.local_addr(), TIMEOUT).unwrap();
+    assert_eq!(t4.info().product_id, 4);
+
+    emulator.state().lock().unwrap().product_id = 8.0;
+    let err = LabJack::connect(emulator.local_addr(), TIMEOUT).unwrap_err();
+    assert_eq!(err, LabJackError::WrongProduct { value: 8.0 });
+    assert!(err.to_string().contains('8'), "{err}");
+}
+
+#[test]
+fn labjack_connect_to_nothing_is_a_connect_error() {
+    let addr = LabJackEmulator::start(loopback()).unwrap().local_addr(); // dropped: port closed
+    let err = LabJack::connect(addr, TIMEOUT).unwrap_err();
+    assert!(
+        matches!(&err, LabJackError::Connect { addr: a, .. } if *a == addr),
+        "{err}"
+    );
+}
+
+#[test]
+fn labjack_ain_read_returns_the_states_volts_in_the_order_asked() {
+    let (emulator, mut client) = labjack();
+    {
+        let state = emulator.state();
+        let mut s = state.lock().unwrap();
+        s.ain_v[0] = 1.25;
+        s.ain_v[3] = 4.321_987;
+        s.ain_v[13] = -0.007_5;
+        s.ain_v[5] = 9.0;
+    }
+    let volts = client.read_ain(&[3, 0, 13]).unwrap();
+    let expected = [4.321_987, 1.25, -0.007_5];
+    for (v, e) in volts.iter().zip(expected) {
+        assert!((v - e).abs() < 1e-6, "{v} != {e}");
+    }
+    assert_eq!(volts.len(), 3);
+    assert_eq!(client.read_ain(&[]).unwrap(), Vec::<f64>::new());
+    let err = client.read_ain(&[14]).unwrap_err();
+    assert!(matches!(err, LabJackError::OutOfRange { .. }), "{err}");
+}
+
+#[test]
+fn labjack_tdac_and_dac_writes_land_in_the_state() {
+    let (emulator, mut client) = labjack();
+    client.write_tdac(2.5, 7.75).unwrap();
+    client.write_dac(1, 3.3).unwrap();
+    let state = emulator.state();
+    let s = state.lock().unwrap();
+    assert_eq!(s.tdac_v, [2.5, 7.75]);
+    assert!((s.dac_v[1] - 3.3).abs() < 1e-6);
+    assert_eq!(s.dac_v[0], 0.0);
+}
+
+#[test]
+fn labjack_words_are_big_endian_high_word_first() {
+    assert_eq!(f32_to_words(1.0), [0x3F80, 0x0000]);
+    let (emulator, mut client) = labjack();
+    emulator.state().lock().unwrap().ain_v[0] = 1.0;
+    assert_eq!(client.read_raw(AIN0).unwrap(), [0x3F80, 0x0000]);
+    emulator.state().lock().unwrap().ain_v[0] = -2.5;
+    assert_eq!(client.read_raw(AIN0).unwrap(), [0xC020, 0x0000]);
+}
+
+#[test]
+fn labjack_out_of_range_tdac_is_refused_before_sending() {
+    let (mut emulator, mut client) = labjack();
+    client.write_tdac(1.0, 2.0).unwrap();
+    // A server that never answers: anything actually sent would end in a timeout.
+    emulator.set_fault(LabJackFault::Silent);
+    for (a, b) in [(10.5, 1.0), (1.0, -0.1), (f64::NAN, 1.0), (1.0, f64::INFINITY)] {
+        let started = Instant::now();
+        let err = client.write_tdac(a, b).unwrap_err();
+        assert!(started.elapsed() < TIMEOUT / 2, "{err} took too long");
+        assert!(
+            matches!(&err, LabJackError::OutOfRange { register, .. } if register.starts_with("TDAC")),
+            "{err}"
+        );
+    }
+    let err = client.write_dac(0, 5.5).unwrap_err();
+    assert!(matches!(err, LabJackError::OutOfRange { .. }), "{err}");
+    assert_eq!(emulator.state().lock().unwrap().tdac_v, [1.0, 2.0]);
+    emulator.kill();
+}
+
+#[test]
+fn labjack_quadrature_reads_a_negative_count_once_enabled() {
+    let (emulator, mut client) = labjack();
+    emulator.state().lock().unwrap().quadrature[2] = -1234;
+    let err = client.read_quadrature(2).unwrap_err();
+    assert!(
+        matches!(&err, LabJackError::Exception { register, code: 4, .. } if register.contains("DIO2_EF_READ_A")),
+        "{err}"
+    );
+
+    client.enable_quadrature(2).unwrap();
+    client.enable_quadrature(4).unwrap();
+    {
+        let state = emulator.state();
+        let mut s = state.lock().unwrap();
+        assert_eq!(&s.ef_enable[2..6], &[1, 1, 1, 1]);
+        assert_eq!(&s.ef_index[2..6], &[10, 10, 10, 10]);
+        s.quadrature[4] = 987_654;
+    }
+    assert_eq!(client.read_quadrature(2).unwrap(), -1234);
+    assert_eq!(client.read_quadrature(4).unwrap(), 987_654);
+    // Enabling again re-runs the disable / index / enable sequence without an exception.
+    client.enable_quadrature(2).unwrap();
+    let err = client.read_quadrature(3).unwrap_err();
+    assert!(matches!(err, LabJackError::OutOfRange { .. }), "{err}");
+}
+
+#[test]
+fn labjack_unmapped_register_is_an_exception_naming_it() {
+    let (_emulator, mut client) = labjack();
+    let err = client.read_raw(1234).unwrap_err();
+    match &err {
+        LabJackError::Exception {
+            register, code: 2, ..
+        } => assert!(register.contains("1234"), "{err}"),
+        other => panic!("expected exception 2, got {other}"),
+    }
+    assert!(err.to_string().contains("illegal data address"), "{err}");
+    // The connection is still good afterwards.
+    assert!(client.read_ain(&[0]).is_ok());
+}
+
+#[test]
+fn labjack_kill_mid_session_errors_within_the_timeout() {
+    let (mut emulator, mut client) = labjack();
+    client.read_ain(&[0, 1]).unwrap();
+    emulator.kill();
+    let started = Instant::now();
+    let err = assert_bounded(started, client.read_ain(&[0, 1]));
+    assert!(
+        matches!(&err, LabJackError::Io { register, .. } | LabJackError::Timeout { register, .. } if register.contains("AIN0")),
+        "{err}"
+    );
+    let started = Instant::now();
+    let err = assert_bounded(started, client.write_tdac(1.0, 1.0));
+    assert!(!matches!(err, LabJackError::OutOfRange { .. }), "{err}");
+    let err = LabJack::connect(emulator.local_addr(), TIMEOUT).unwrap_err();
+    assert!(matches!(err, LabJackError::Connect { .. }), "{err}");
+}
+
+#[test]
+fn labjack_malformed_replies_are_malformed_errors() {
+    let (emulator, mut client) = labjack();
+    emulator.set_fault(LabJackFault::MalformedReplies);
+    let err = client.read_ain(&[0]).unwrap_err();
+    assert!(
+        matches!(&err, LabJackError::Malformed { register, .. } if register.contains("AIN0")),
+        "{err}"
+    );
+    drop(client);
+
+    let (emulator, mut client) = labjack();
+    emulator.set_fault(LabJackFault::MalformedReplies);
+    let err = client.write_tdac(1.0, 1.0).unwrap_err();
+    assert!(
+        matches!(&err, LabJackError::Malformed { register, .. } if register.contains("TDAC0")),
+        "{err}"
+    );
+}
+
+#[test]
+fn labjack_short_replies_are_malformed_errors() {
+    let (emulator, mut client) = labjack();
+    emulator.set_fault(LabJackFault::ShortReplies);
+    let err = client.read_ain(&[0, 1]).unwrap_err();
+    assert!(
+        matches!(&err, LabJackError::Malformed { detail, .. } if detail.contains("asked for 4")),
+        "{err}"
+    );
+    let err = client.write_tdac(1.0, 1.0).unwrap_err();
+    assert!(matches!(err, LabJackError::Malformed { .. }), "{err}");
+    emulator.set_fault(LabJackFault::None);
+    assert!(client.read_ain(&[0]).is_ok());
+}
+
+#[test]
+fn labjack_silent_device_is_a_timeout() {
+    let (emulator, mut client) = labjack();
+    emulator.set_fault(LabJackFault::Silent);
+    let started = Instant::now();
+    let err = assert_bounded(started, client.read_quadrature(2));
+    assert!(
+        matches!(&err, LabJackError::Timeout { register, timeout } if register.contains("DIO2_EF_READ_A") && *timeout == TIMEOUT),
+        "{err}"
+    );
+    assert!(started.elapsed() >= TIMEOUT);
+}
+
+// ---- Galil ----
+
+#[test]
+fn galil_connect_reads_firmware_and_serial() {
+    let emulator = GalilEmulator::start(loopback()).unwrap();
+    emulator.state().lock().unwrap().serial = "54321".to_owned();
+    let client = Galil::connect(emulator.local_addr(), TIMEOUT).unwrap();
+    assert_eq!(client.info().firmware, "DMC2183 Rev 1.0o");
+    assert_eq!(client.info().serial, "54321");
+}
+
+#[test]
+fn galil_tp_parses_all_eight_positions() {
+    let (emulator, mut client) = galil();
+    emulator.state().lock().unwrap().position_counts = [100, -20, 0, 3, 4, -5, 6, 1_000_000];
+    assert_eq!(
+        client.tell_position().unwrap(),
+        [100, -20, 0, 3, 4, -5, 6, 1_000_000]
+    );
+}
+
+#[test]
+fn galil_jog_servoes_sets_speeds_and_begins_once() {
+    let (emulator, mut client) = galil();
+    client.jog(&[100, -200, 0, 5, 0, 0, 0, 7]).unwrap();
+    {
+        let state = emulator.state();
+        let s = state.lock().unwrap();
+        assert_eq!(s.servo_on, [true; 8]);
+        assert_eq!(s.jogging, [true; 8]);
+        assert_eq!(s.jog_counts_s, [100, -200, 0, 5, 0, 0, 0, 7]);
+    }
+    // The emulator answers BG on a running axis with error 22, so these would fail if BG
+    // were sent again.
+    for k in 1..=5 {
+        client.jog(&[k, -k, 2 * k, 0, 0, 0, 0, 0]).unwrap();
+        assert_eq!(
+            emulator.state().lock().unwrap().jog_counts_s,
+            [k as i64, -k as i64, 2 * k as i64, 0, 0, 0, 0, 0]
+        );
+    }
+    assert_eq!(emulator.state().lock().unwrap().last_error.0, 0);
+}
+
+#[test]
+fn galil_stop_clears_the_jog_and_the_next_jog_begins_again() {
+    let (emulator, mut client) = galil();
+    client.jog(&[10; 8]).unwrap();
+    client.stop().unwrap();
+    {
+        let state = emulator.state();
+        let s = state.lock().unwrap();
+        assert_eq!(s.jogging, [false; 8]);
+        assert_eq!(s.jog_counts_s, [0; 8]);
+        assert_eq!(s.servo_on, [true; 8]);
+    }
+    client.jog(&[-30; 8]).unwrap();
+    let state = emulator.state();
+    let s = state.lock().unwrap();
+    assert_eq!(s.jogging, [true; 8]);
+    assert_eq!(s.jog_counts_s, [-30; 8]);
+}
+
+#[test]
+fn galil_motor_off_then_jog_servoes_again() {
+    let (emulator, mut client) = galil();
+    client.jog(&[10; 8]).unwrap();
+    client.motor_off().unwrap();
+    assert_eq!(emulator.state().lock().unwrap().servo_on, [false; 8]);
+    // Without a fresh SH the emulator would answer BG with error 20 (motor off).
+    client.jog(&[20; 8]).unwrap();
+    let state = emulator.state();
+    let s = state.lock().unwrap();
+    assert_eq!(s.servo_on, [true; 8]);
+    assert_eq!(s.jogging, [true; 8]);
+}
+
+#[test]
+fn galil_abort_stops_and_the_next_jog_restarts() {
+    let (emulator, mut client) = galil();
+    client.jog(&[10; 8]).unwrap();
+    client.abort().unwrap();
+    assert_eq!(emulator.state().lock().unwrap().jogging, [false; 8]);
+    client.jog(&[5; 8]).unwrap();
+    assert_eq!(emulator.state().lock().unwrap().jogging, [true; 8]);
+}
+
+#[test]
+fn galil_jog_with_motors_turned_off_elsewhere_is_rejected_then_recovers() {
+    let (emulator, mut client) = galil();
+    client.servo_here().unwrap();
+    emulator.state().lock().unwrap().servo_on = [false; 8];
+    let err = client.jog(&[1; 8]).unwrap_err();
+    assert!(
+        matches!(&err, GalilError::Rejected { code: 20, command, .. } if command.starts_with("BG")),
+        "{err}"
+    );
+    client.jog(&[1; 8]).unwrap();
+    assert_eq!(emulator.state().lock().unwrap().jogging, [true; 8]);
+}
+
+#[test]
+fn galil_injected_rejection_reports_the_tc1_code_and_text() {
+    let (emulator, mut client) = galil();
+    emulator.inject_rejection(7, "Command not valid while running");
+    let err = client.servo_here().unwrap_err();
+    assert_eq!(
+        err,
+        GalilError::Rejected {
+            command: "SH".to_owned(),
+            code: 7,
+            message: "Command not valid while running".to_owned(),
+        }
+    );
+    assert!(err.to_string().contains("Command not valid while running"));
+    client.servo_here().unwrap();
+}
+
+#[test]
+fn galil_unknown_command_is_code_1() {
+    let (_emulator, mut client) = galil();
+    let err = client.command("XQ #NOPE").unwrap_err();
+    assert_eq!(
+        err,
+        GalilError::Rejected {
+            command: "XQ #NOPE".to_owned(),
+            code: 1,
+            message: "Unrecognized command".to_owned(),
+        }
+    );
+}
+
+#[test]
+fn galil_joined_or_multiline_commands_are_refused_unsent() {
+    let (emulator, mut client) = galil();
+    for bad in ["SH;BG", "SH\rBG", "MO\n"] {
+        let err = client.command(bad).unwrap_err();
+        assert!(matches!(err, GalilError::Invalid { .. }), "{err}");
+    }
+    assert_eq!(emulator.state().lock().unwrap().servo_on, [false; 8]);
+    let err = client.begin_jog("AZ").unwrap_err();
+    assert!(matches!(err, GalilError::Invalid { .. }), "{err}");
+}
+
+#[test]
+fn galil_stalled_controller_is_a_timeout_and_recovers() {
+    let (emulator, mut client) = galil();
+    emulator.set_stalled(true);
+    let started = Instant::now();
+    let err = assert_bounded(started, client.tell_position());
+    assert_eq!(
+        err,
+        GalilError::Timeout {
+            command: "TP".to_owned(),
+            timeout: TIMEOUT,
+        }
+    );
+    assert!(started.elapsed() >= TIMEOUT);
+    emulator.set_stalled(false);
+    assert_eq!(client.tell_position().unwrap(), [0; 8]);
+}
+
+#[test]
+fn galil_kill_mid_session_errors_within_the_timeout() {
+    let (mut emulator, mut client) = galil();
+    client.jog(&[1; 8]).unwrap();
+    emulator.kill();
+    let started = Instant::now();
+    let err = assert_bounded(started, client.tell_position());
+    assert!(
+        matches!(&err, GalilError::Io { command, .. } | GalilError::Timeout { command, .. } if command == "TP"),
+        "{err}"
+    );
+    let err = Galil::connect(emulator.local_addr(), TIMEOUT).unwrap_err();
+    assert!(matches!(err, GalilError::Connect { .. }), "{err}");
+}
+
+#[test]
+fn galil_serves_several_connections() {
+    let (emulator, mut first) = galil();
+    let mut second = Galil::connect(emulator.local_addr(), TIMEOUT).unwrap();
+    first.jog(&[3; 8]).unwrap();
+    emulator.state().lock().unwrap().position_counts = [9; 8];
+    assert_eq!(second.tell_position().unwrap(), [9; 8]);
+    second.stop().unwrap();
+    assert_eq!(emulator.state().lock().unwrap().jogging, [false; 8]);
+}
+
+/// A fake controller that answers each line in 3-byte pieces, a few milliseconds apart.
+fn trickling_controller() -> SocketAddr {
+    let listener = TcpListener::bind(loopback()).unwrap();
+    let addr = listener.local_addr().unwrap();
+    std::thread::spawn(move || {
+        let Ok((mut stream, _)) = listener.accept() else {
+            return;
+        };
+        let mut line = Vec::new();
+        let mut byte = [0_u8; 1];
+        while let Ok(1) = stream.read(&mut byte) {
+            if byte[0] != b'\r' {
+                line.push(byte[0]);
+                continue;
+            }
+            let reply: &[u8] = match line.as_slice() {
+                b"\x12\x16" => b"DMC2183 Rev 1.0o\r\n:",
+                b"MG _BN" => b" 777.0000\r\n:",
+                b"TP" => b" 100, -20, 0, 0, 0, 0, 0, 12345\r\n:",
+                b"TC1" => b" 1 Unrecognized command\r\n:",
+                _ => b"?",
+            };
+            line.clear();
+            for piece in reply.chunks(3) {
+                if stream.write_all(piece).is_err() {
+                    return;
+                }
+                std::thread::sleep(Duration::from_millis(2));
+            }
+        }
+    });
+    addr
+}
+
+#[test]
+fn galil_reply_split_across_reads_is_reassembled() {
+    let mut client = Galil::connect(trickling_controller(), TIMEOUT).unwrap();
+    assert_eq!(client.info().firmware, "DMC2183 Rev 1.0o");
+    assert_eq!(client.info().serial, "777");
+    assert_eq!(
+        client.tell_position().unwrap(),
+        [100, -20, 0, 0, 0, 0, 0, 12345]
+    );
+    let err = client.command("ZZ").unwrap_err();
+    assert!(
+        matches!(&err, GalilError::Rejected { code: 1, message, .. } if message == "Unrecognized command"),
+        "{err}"
+    );
+}
