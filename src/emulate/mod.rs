@@ -3,5 +3,7 @@
 
 pub mod camera;
 pub mod galil;
+pub mod galil_commands;
 pub mod labjack;
 pub mod rig;
+pub mod t7_registers;

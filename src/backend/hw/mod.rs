@@ -9,7 +9,11 @@ pub mod config;
 pub mod failsafe;
 pub mod galil;
 pub mod labjack;
+<<<<<<< HEAD
 pub mod webcam;
 
 // WIP pub use backend::HardwareBackend;
 pub use config::{HwConfig, HwConfigError};
+=======
+pub mod t7_map;
+>>>>>>> proto
