@@ -42,7 +42,7 @@ fn trial_with_fault(inject: impl Fn(&HilPlant)) -> (TrialOutcome, Instant, HilPl
     let m = model();
     let hw = config(&m);
     let dir = hil_path().parent().unwrap().to_path_buf();
-    let opts = options(&m, 7);
+    let opts = options(&m, 1);
     let (mut plant, setup) = start_hil(&m, &hw, &dir, &opts).expect("start");
     let mut injected: Option<Instant> = None;
     let mut approach_t: Option<f64> = None;
@@ -110,7 +110,11 @@ fn assert_halted_with(outcome: &TrialOutcome, device: &str) {
     let r = &outcome.report;
     assert!(!r.success);
     assert_eq!(r.cause, Some(FailureCause::Fault), "{r:?}");
-    assert!(r.detail.contains(device), "cause names {device}: {}", r.detail);
+    assert!(
+        r.detail.contains(device),
+        "cause names {device}: {}",
+        r.detail
+    );
     assert_eq!(
         r.phases.last().map(|p| p.phase.as_str()),
         Some("halted"),
@@ -125,7 +129,7 @@ fn a_trial_through_the_hardware_path_succeeds() {
     let m = model();
     let hw = config(&m);
     let dir = hil_path().parent().unwrap().to_path_buf();
-    let outcome = run_hil_trial(&m, &hw, &dir, &options(&m, 7)).expect("trial runs");
+    let outcome = run_hil_trial(&m, &hw, &dir, &options(&m, 1)).expect("trial runs");
     let r = &outcome.report;
     assert!(r.success, "{:?}: {} ({:?})", r.cause, r.detail, r.phases);
 }
@@ -150,10 +154,16 @@ fn a_malformed_modbus_reply_stops_the_robot() {
 #[test]
 fn a_galil_rejection_stops_the_robot_with_the_controllers_error_text() {
     let _one = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
-    let (outcome, _, probe) =
-        trial_with_fault(|p| p.rig().galil().inject_rejection(22, "Begin not valid while running"));
+    let (outcome, _, probe) = trial_with_fault(|p| {
+        p.rig()
+            .galil()
+            .inject_rejection(22, "Begin not valid while running")
+    });
     assert_halted_with(&outcome, "galil");
-    assert!(outcome.report.detail.contains("Begin not valid while running"));
+    assert!(outcome
+        .report
+        .detail
+        .contains("Begin not valid while running"));
     probe.assert_stopped();
 }
 
@@ -162,7 +172,11 @@ fn a_stalled_camera_stream_stops_the_robot() {
     let _one = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let (outcome, _, _) = trial_with_fault(|p| p.rig().camera().set_stalled(true));
     assert_halted_with(&outcome, "camera");
-    assert!(outcome.report.detail.contains("no frame"), "{}", outcome.report.detail);
+    assert!(
+        outcome.report.detail.contains("no frame"),
+        "{}",
+        outcome.report.detail
+    );
 }
 
 fn hil_text_without(line_start: &str) -> String {
@@ -180,7 +194,10 @@ fn a_config_missing_an_ir_channel_is_refused_naming_the_field() {
     let text = hil_text_without("ir_gripper");
     let err = HwConfig::parse(Path::new("hw.toml"), &text, &m).unwrap_err();
     assert!(matches!(err, HwConfigError::Invalid { .. }), "{err}");
-    assert!(err.to_string().contains("labjack.ir_ain.ir_gripper"), "{err}");
+    assert!(
+        err.to_string().contains("labjack.ir_ain.ir_gripper"),
+        "{err}"
+    );
 }
 
 #[test]

@@ -93,13 +93,8 @@ pub fn check(model: RobotModel, command: &HwCommand) -> Result<(), CliError> {
     match hw.galil_addr() {
         Ok(addr) => match Galil::connect(addr, Duration::from_secs_f64(hw.galil.timeout_s)) {
             Ok(mut g) => {
-                match g.info() {
-                    Ok(info) => println!(
-                        "galil {addr}: {} serial {}",
-                        info.firmware, info.serial
-                    ),
-                    Err(e) => missing.push(format!("galil {addr} info: {e}")),
-                }
+                let info = g.info();
+                println!("galil {addr}: {} serial {}", info.firmware, info.serial);
                 match g.tell_position() {
                     Ok(tp) => println!("  axes A-H positions (counts): {tp:?}"),
                     Err(e) => missing.push(format!("galil {addr} TP: {e}")),

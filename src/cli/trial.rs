@@ -3,15 +3,15 @@
 use std::path::PathBuf;
 
 use super::CliError;
+use crate::backend::hw::HwConfig;
 use crate::backend::sim::scene::Scenario;
 use crate::backend::sim::CameraConfig;
 use crate::control::distance::DistanceMode;
 use crate::model::RobotModel;
 use crate::trial::batch::{run_batch, BatchSpec};
-use crate::trial::report::{summarize, table, write_trial};
 use crate::trial::hil::run_hil_trial;
+use crate::trial::report::{summarize, table, write_trial};
 use crate::trial::runner::{run_trial, TrialOptions};
-use crate::backend::hw::HwConfig;
 
 /// Arguments of `wmra trial`.
 #[derive(Debug, clap::Args)]

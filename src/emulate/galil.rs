@@ -37,7 +37,7 @@ pub struct GalilEmulator {
     addr: SocketAddr,
     state: Arc<Mutex<GalilState>>,
     shared: Arc<Shared>,
-    acceptor: Option<JoinHandle<()>>,
+    acceptor: Mutex<Option<JoinHandle<()>>>,
 }
 
 impl GalilEmulator {
@@ -65,7 +65,7 @@ impl GalilEmulator {
             addr,
             state,
             shared,
-            acceptor: Some(acceptor),
+            acceptor: Mutex::new(Some(acceptor)),
         })
     }
 
@@ -93,13 +93,14 @@ impl GalilEmulator {
 
     /// Cuts power: closes every open connection and stops accepting new ones. Returns once
     /// every server thread has ended; later calls do nothing.
-    pub fn kill(&mut self) {
+    pub fn kill(&self) {
         self.shared.stop.store(true, Ordering::SeqCst);
         for stream in lock(&self.shared.connections).values() {
             // Already closed by the peer is fine: the point is that it is closed.
             let _ = stream.shutdown(Shutdown::Both);
         }
-        if let Some(acceptor) = self.acceptor.take() {
+        let acceptor = lock(&self.acceptor).take();
+        if let Some(acceptor) = acceptor {
             join(acceptor);
         }
         let workers = std::mem::take(&mut *lock(&self.shared.workers));

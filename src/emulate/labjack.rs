@@ -42,8 +42,8 @@ pub struct LabJackEmulator {
     addr: SocketAddr,
     state: Arc<Mutex<T7State>>,
     fault: Arc<Mutex<LabJackFault>>,
-    shutdown: Option<oneshot::Sender<()>>,
-    thread: Option<JoinHandle<()>>,
+    shutdown: Mutex<Option<oneshot::Sender<()>>>,
+    thread: Mutex<Option<JoinHandle<()>>>,
 }
 
 impl LabJackEmulator {
@@ -101,8 +101,8 @@ impl LabJackEmulator {
             addr,
             state,
             fault,
-            shutdown: Some(shutdown),
-            thread: Some(thread),
+            shutdown: Mutex::new(Some(shutdown)),
+            thread: Mutex::new(Some(thread)),
         })
     }
 
@@ -123,12 +123,13 @@ impl LabJackEmulator {
 
     /// Cuts power: drops every open connection and stops accepting new ones. Returns once the
     /// server has stopped; later calls do nothing.
-    pub fn kill(&mut self) {
-        if let Some(shutdown) = self.shutdown.take() {
+    pub fn kill(&self) {
+        if let Some(shutdown) = lock(&self.shutdown).take() {
             // The server may already have stopped on its own; then there is nobody to tell.
             let _ = shutdown.send(());
         }
-        if let Some(thread) = self.thread.take() {
+        let thread = lock(&self.thread).take();
+        if let Some(thread) = thread {
             if thread.join().is_err() {
                 tracing::warn!(addr = %self.addr, "LabJack emulator thread panicked");
             }

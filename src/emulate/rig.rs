@@ -119,8 +119,8 @@ impl Rig {
         };
         let mut camera = SimCamera::new(&model, scenario, base_dir, config)?;
         camera.tick(&model, &world)?;
-        let labjack =
-            LabJackEmulator::start(addrs.labjack).map_err(|e| bind_error("labjack", addrs.labjack, e))?;
+        let labjack = LabJackEmulator::start(addrs.labjack)
+            .map_err(|e| bind_error("labjack", addrs.labjack, e))?;
         let galil =
             GalilEmulator::start(addrs.galil).map_err(|e| bind_error("galil", addrs.galil, e))?;
         let mjpeg = Arc::new(
@@ -129,7 +129,7 @@ impl Rig {
         if let Some(frame) = camera.take() {
             let _ = mjpeg.publish(&frame);
         }
-        let mut plant = Plant {
+        let plant = Plant {
             model,
             world,
             camera,
@@ -148,10 +148,12 @@ impl Rig {
             std::thread::Builder::new()
                 .name("emulated-plant".into())
                 .spawn(move || run_plant(&plant, &stop, &wiring, &lj, &g, &mjpeg))
-                .map_err(|e| EmulateError::Sim(BackendError::Device {
-                    device: "emulator".into(),
-                    message: e.to_string(),
-                }))?
+                .map_err(|e| {
+                    EmulateError::Sim(BackendError::Device {
+                        device: "emulator".into(),
+                        message: e.to_string(),
+                    })
+                })?
         };
         Ok(Rig {
             labjack,
@@ -358,7 +360,8 @@ impl Wiring {
         for i in 0..ARM_DOF {
             g.position_counts[i] = ((q[i] - self.q0[i]) * self.arm_cpr[i]).round() as i64;
         }
-        g.position_counts[7] = ((opening - self.gripper_at_zero_m) * self.gripper_cpm).round() as i64;
+        g.position_counts[7] =
+            ((opening - self.gripper_at_zero_m) * self.gripper_cpm).round() as i64;
     }
 }
 

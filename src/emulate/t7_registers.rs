@@ -9,7 +9,8 @@ use tokio_modbus::ExceptionCode;
 use crate::backend::hw::t7_map::{
     f32_to_words, u32_to_words, words_to_f32, words_to_u32, AIN0, AIN_COUNT, DAC0, DAC_RANGE_V,
     DIO0_EF_ENABLE, DIO0_EF_INDEX, DIO0_EF_READ_A, DIO_COUNT, DIO_STATE, EF_INDEX_QUADRATURE,
-    FIRMWARE_VERSION, PRODUCT_ID, SERIAL_NUMBER, TDAC0, TDAC_RANGE_V,
+    FIRMWARE_VERSION, PRODUCT_ID, SERIAL_NUMBER, TDAC0, TDAC_RANGE_V, USER_RAM0_U32,
+    USER_RAM_U32_COUNT,
 };
 
 /// The most registers one Modbus read may ask for.
@@ -42,6 +43,8 @@ pub struct T7State {
     pub serial: u32,
     /// FIRMWARE_VERSION.
     pub firmware: f64,
+    /// USER_RAM0_U32..USER_RAM19_U32 (the host's heartbeat for the failsafe script is in 0).
+    pub user_ram_u32: [u32; 20],
 }
 
 impl Default for T7State {
@@ -58,6 +61,7 @@ impl Default for T7State {
             product_id: 7.0,
             serial: 470_010_000,
             firmware: 1.0299,
+            user_ram_u32: [0; 20],
         }
     }
 }
@@ -75,6 +79,7 @@ enum Register {
     ProductId,
     Firmware,
     Serial,
+    UserRamU32(usize),
 }
 
 impl Register {
@@ -93,6 +98,9 @@ impl Register {
             PRODUCT_ID => Register::ProductId,
             FIRMWARE_VERSION => Register::Firmware,
             SERIAL_NUMBER => Register::Serial,
+            _ if within(USER_RAM0_U32, USER_RAM_U32_COUNT) => {
+                Register::UserRamU32(index(USER_RAM0_U32))
+            }
             _ => return None,
         })
     }
@@ -164,6 +172,7 @@ impl T7State {
             Register::ProductId => float(self.product_id),
             Register::Firmware => float(self.firmware),
             Register::Serial => self.serial,
+            Register::UserRamU32(n) => self.user_ram_u32[n],
         })
     }
 
@@ -180,6 +189,7 @@ impl T7State {
             Register::Dac(n) => self.dac_v[n] = volts(DAC_RANGE_V)?,
             Register::Tdac(n) => self.tdac_v[n] = volts(TDAC_RANGE_V)?,
             Register::DioState => self.dio_state = value & ((1 << DIO_COUNT) - 1),
+            Register::UserRamU32(n) => self.user_ram_u32[n] = value,
             Register::EfEnable(n) if value <= 1 => self.ef_enable[n] = value,
             Register::EfIndex(n) if self.ef_enable[n] == 0 => self.ef_index[n] = value,
             Register::EfEnable(_) | Register::EfIndex(_) => {

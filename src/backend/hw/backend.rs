@@ -14,7 +14,7 @@ use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 use super::config::HwConfig;
-use super::failsafe::HEARTBEAT_REGISTER;
+use super::failsafe::HEARTBEAT_SLOT;
 use super::galil::Galil;
 use super::labjack::LabJack;
 use super::webcam::{Webcam, WebcamSettings};
@@ -120,8 +120,8 @@ impl HardwareBackend {
         labjack
             .write_tdac(idle[0], idle[1])
             .map_err(|e| device("labjack", e))?;
-        let mut galil = Galil::connect(g_addr, secs(config.galil.timeout_s))
-            .map_err(|e| device("galil", e))?;
+        let mut galil =
+            Galil::connect(g_addr, secs(config.galil.timeout_s)).map_err(|e| device("galil", e))?;
         galil.servo_here().map_err(|e| device("galil", e))?;
         let camera = Webcam::open(WebcamSettings {
             source: config.camera.source.clone(),
@@ -173,7 +173,10 @@ impl HardwareBackend {
         let error = if failures.is_empty() {
             error
         } else {
-            tracing::error!("stopping after a fault also failed: {}", failures.join("; "));
+            tracing::error!(
+                "stopping after a fault also failed: {}",
+                failures.join("; ")
+            );
             match error {
                 BackendError::Device { device, message } => BackendError::Device {
                     device,
@@ -274,7 +277,7 @@ impl HardwareBackend {
             .write_tdac(tdac[0], tdac[1])
             .map_err(|e| device("labjack", e))?;
         d.labjack
-            .write_u32(HEARTBEAT_REGISTER, self.heartbeat)
+            .write_user_ram_u32(HEARTBEAT_SLOT, self.heartbeat)
             .map_err(|e| device("labjack", e))?;
         d.galil.jog(&counts).map_err(|e| device("galil", e))?;
         Ok(())
@@ -387,7 +390,10 @@ impl Backend for HardwareBackend {
             let late = (now - self.deadline).as_secs_f64() * 1e3;
             return Err(self.fail(device(
                 "control loop",
-                format!("missed its deadline by {late:.0} ms (period {:.0} ms)", period.as_secs_f64() * 1e3),
+                format!(
+                    "missed its deadline by {late:.0} ms (period {:.0} ms)",
+                    period.as_secs_f64() * 1e3
+                ),
             )));
         }
         self.deadline = self.deadline.max(now - period) + period;
@@ -401,8 +407,11 @@ impl Backend for HardwareBackend {
         self.check_watchdog()?;
         match self.write_devices(command) {
             Ok(()) => {
-                *self.watch.last_write.lock().unwrap_or_else(|e| e.into_inner()) =
-                    Some(Instant::now());
+                *self
+                    .watch
+                    .last_write
+                    .lock()
+                    .unwrap_or_else(|e| e.into_inner()) = Some(Instant::now());
                 Ok(())
             }
             Err(e) => Err(self.fail(e)),

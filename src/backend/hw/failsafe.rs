@@ -8,9 +8,10 @@
 //! watchdog cannot do this: it acts on DIO and the T7's DACs, not the LJTick-DAC, and times
 //! out in whole seconds. The emulator runs the same rule through [`HeartbeatMonitor`].
 
-/// `USER_RAM0_U32`, the heartbeat the host writes (UINT32; ljm_constants.json: verify the
-/// address against the installed LJM before deployment).
-pub const HEARTBEAT_REGISTER: u16 = 46100;
+/// The USER_RAM_U32 slot of the heartbeat the host writes: USER_RAM0_U32 at Modbus address
+/// 46100 (`t7_map::USER_RAM0_U32`; verify against the installed LJM's ljm_constants.json
+/// before deployment).
+pub const HEARTBEAT_SLOT: u16 = 0;
 /// A heartbeat unchanged for this long puts the chair at idle (s).
 pub const FAILSAFE_TIMEOUT_S: f64 = 0.1;
 

@@ -17,7 +17,7 @@ pub use super::t7_map::{f32_to_words, u32_to_words, words_to_f32, words_to_u32};
 use super::t7_map::{
     register_name, AIN0, AIN_COUNT, DAC0, DAC_RANGE_V, DIO0_EF_ENABLE, DIO0_EF_INDEX,
     DIO0_EF_READ_A, DIO_COUNT, EF_INDEX_QUADRATURE, FIRMWARE_VERSION, PRODUCT_ID, SERIAL_NUMBER,
-    TDAC0, TDAC_RANGE_V,
+    TDAC0, TDAC_RANGE_V, USER_RAM0_U32, USER_RAM_U32_COUNT,
 };
 
 /// A LabJack failure; each names the device's address or register and the value at fault.
@@ -225,6 +225,18 @@ impl LabJack {
     pub fn read_quadrature(&mut self, dio_a: u16) -> Result<i32, LabJackError> {
         check_quadrature_pin(dio_a)?;
         Ok(self.read_u32(DIO0_EF_READ_A + 2 * dio_a)? as i32)
+    }
+
+    /// Writes `value` to USER_RAM`slot`_U32 (shared with scripts on the device).
+    pub fn write_user_ram_u32(&mut self, slot: u16, value: u32) -> Result<(), LabJackError> {
+        if slot >= USER_RAM_U32_COUNT {
+            return Err(LabJackError::OutOfRange {
+                register: format!("USER_RAM{slot}_U32"),
+                value: f64::from(slot),
+                allowed: format!("USER_RAM0_U32..USER_RAM{}_U32", USER_RAM_U32_COUNT - 1),
+            });
+        }
+        self.write_words(USER_RAM0_U32 + 2 * slot, &u32_to_words(value))
     }
 
     /// Reads the 32-bit register at `address` as raw words, high word first.

@@ -4,16 +4,13 @@
 //! wheel encoders; the arm's Galil motion controller is driven over its ASCII TCP protocol; the
 //! eye-in-hand webcam is read through OpenCV. Pin plan and device facts: wmra-facts.md.
 
-// WIP mod backend;
+mod backend;
 pub mod config;
 pub mod failsafe;
 pub mod galil;
 pub mod labjack;
-<<<<<<< HEAD
+pub mod t7_map;
 pub mod webcam;
 
-// WIP pub use backend::HardwareBackend;
+pub use backend::HardwareBackend;
 pub use config::{HwConfig, HwConfigError};
-=======
-pub mod t7_map;
->>>>>>> proto

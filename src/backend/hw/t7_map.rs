@@ -29,6 +29,11 @@ pub const PRODUCT_ID: u16 = 60000;
 pub const FIRMWARE_VERSION: u16 = 60004;
 /// Modbus address of SERIAL_NUMBER (UINT32).
 pub const SERIAL_NUMBER: u16 = 60028;
+/// Modbus address of USER_RAM0_U32 (UINT32; USER_RAM n at 46100 + 2n), general-purpose
+/// registers shared with Lua scripts on the device.
+pub const USER_RAM0_U32: u16 = 46100;
+/// Number of USER_RAMn_U32 registers.
+pub const USER_RAM_U32_COUNT: u16 = 20;
 /// The DIO extended-feature index of a quadrature input.
 pub const EF_INDEX_QUADRATURE: u32 = 10;
 /// Output range of the T7's own DAC0/DAC1 (V).
