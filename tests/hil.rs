@@ -78,9 +78,13 @@ struct HilPlantProbe {
 
 impl HilPlantProbe {
     fn read(plant: &HilPlant, hw: &HwConfig) -> HilPlantProbe {
-        let lj = plant.rig().labjack().state();
+        HilPlantProbe::read_rig(plant.rig(), hw)
+    }
+
+    fn read_rig(rig: &wmra::emulate::rig::Rig, hw: &HwConfig) -> HilPlantProbe {
+        let lj = rig.labjack().state();
         let lj = lj.lock().unwrap();
-        let g = plant.rig().galil().state();
+        let g = rig.galil().state();
         let g = g.lock().unwrap();
         HilPlantProbe {
             tdac_v: [
@@ -219,4 +223,115 @@ fn an_offset_beyond_one_volt_in_the_calibration_is_refused() {
     let err = HwConfig::parse(Path::new("hw.toml"), &text, &m).unwrap_err();
     assert!(err.to_string().contains("joystick.max_offset_v"), "{err}");
     assert!(err.to_string().contains("1.5"), "{err}");
+}
+
+#[test]
+fn a_controller_that_stops_writing_is_stopped_by_the_watchdog() {
+    use wmra::backend::hw::HardwareBackend;
+    use wmra::backend::sim::scene::Scenario;
+    use wmra::backend::{Backend, Command};
+    use wmra::emulate::rig::Rig;
+    use wmra::trial::hil::loopback_addrs;
+
+    let _one = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let m = model();
+    let hw = config(&m);
+    let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/kitchen.toml");
+    let scenario = Scenario::load(&scene).unwrap();
+    let rig = Rig::start(
+        m.clone(),
+        &scenario,
+        scene.parent().unwrap(),
+        &hw,
+        loopback_addrs(),
+    )
+    .unwrap();
+    let mut backend = HardwareBackend::connect(m.clone(), rig.config_for(&hw)).unwrap();
+    let mut forward = Command::stop();
+    forward.chair_v_m_s = 0.2;
+    forward.arm_rates_rad_s[0] = 0.05;
+    for _ in 0..4 {
+        backend.read().unwrap();
+        backend.write(&forward).unwrap();
+    }
+    let lj = rig.labjack().state();
+    let speed = usize::from(hw.labjack.speed_tdac);
+    let driving = lj.lock().unwrap().tdac_v[speed];
+    assert!(
+        (driving - hw.joystick.centre_v - 0.2).abs() < 1e-3,
+        "driving: {driving} V"
+    );
+    // The controller hangs: no command for three periods.
+    std::thread::sleep(Duration::from_millis(150));
+    let probe = HilPlantProbe::read_rig(&rig, &hw);
+    probe.assert_stopped();
+    let err = backend.read().expect_err("the backend stays stopped");
+    assert!(err.to_string().contains("watchdog"), "{err}");
+    assert!(
+        backend.write(&forward).is_err(),
+        "no motion until reconnected"
+    );
+}
+
+#[test]
+fn hw_check_finds_the_emulated_devices_and_names_a_missing_one() {
+    let _one = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let free = || {
+        std::net::TcpListener::bind("127.0.0.1:0")
+            .unwrap()
+            .local_addr()
+            .unwrap()
+    };
+    let (lj, g, cam) = (free(), free(), free());
+    let bin = env!("CARGO_BIN_EXE_wmra");
+    let mut emulator = std::process::Command::new(bin)
+        .args(["emulate", "--duration-s", "30", "--config"])
+        .arg(hil_path())
+        .args(["--labjack", &lj.to_string(), "--galil", &g.to_string()])
+        .args(["--camera", &cam.to_string()])
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Wait for the banner (the servers are up once it prints).
+    let mut out = std::io::BufReader::new(emulator.stdout.take().unwrap());
+    let mut banner = String::new();
+    std::io::BufRead::read_line(&mut out, &mut banner).unwrap();
+    assert!(banner.contains("emulating"), "{banner}");
+    let dir = std::env::temp_dir().join(format!("wmra-hwcheck-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let text = std::fs::read_to_string(hil_path())
+        .unwrap()
+        .replace("127.0.0.1:5020", &lj.to_string())
+        .replace("127.0.0.1:2323", &g.to_string())
+        .replace("127.0.0.1:8081", &cam.to_string());
+    let good = dir.join("hw.toml");
+    std::fs::write(&good, &text).unwrap();
+    let run = std::process::Command::new(bin)
+        .args(["hw", "check", "--config"])
+        .arg(&good)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&run.stdout);
+    assert!(
+        run.status.success(),
+        "{stdout}{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    assert!(
+        stdout.contains("labjack") && stdout.contains("T7"),
+        "{stdout}"
+    );
+    assert!(stdout.contains("DMC"), "{stdout}");
+    assert!(stdout.contains("320x240"), "{stdout}");
+    let _ = emulator.kill();
+    let _ = emulator.wait();
+    // Nothing listens on the Galil's port any more.
+    let run = std::process::Command::new(bin)
+        .args(["hw", "check", "--config"])
+        .arg(&good)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(!run.status.success());
+    assert!(stderr.contains("galil"), "{stderr}");
 }

@@ -1,10 +1,12 @@
 //! The `wmra` command line.
 
 mod check;
+mod console_operator;
 mod hw;
 mod kinematics;
 mod list;
 mod render;
+mod run;
 mod sim;
 mod trial;
 
@@ -140,6 +142,15 @@ pub enum Command {
         #[command(flatten)]
         args: hw::EmulateArgs,
     },
+    /// Run the interactive go-to-and-pick-up task on the hardware backend (or its emulators).
+    Run {
+        /// Robot description.
+        #[command(flatten)]
+        model: ModelArgs,
+        /// The run.
+        #[command(flatten)]
+        args: run::RunArgs,
+    },
     /// Run a batch of trials in parallel and summarize them beside the thesis's results.
     Trials {
         /// Robot description.
@@ -163,5 +174,6 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
         Command::Enroll { model, args } => render::enroll(model.load()?, &args),
         Command::Hw { model, command } => hw::check(model.load()?, &command),
         Command::Emulate { model, args } => hw::emulate(model.load()?, &args),
+        Command::Run { model, args } => run::run(model.load()?, &args),
     }
 }

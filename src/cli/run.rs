@@ -1,0 +1,204 @@
+//! `wmra run --backend hw`: the interactive go-to-and-pick-up task on the hardware backend,
+//! with the operator at the terminal. With `--scene` (or an `[emulator]` section in the
+//! configuration) the devices are the in-process emulators of that scene.
+
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+
+use nalgebra::Vector3;
+
+use super::console_operator::ConsoleOperator;
+use super::CliError;
+use crate::backend::hw::{HardwareBackend, HwConfig};
+use crate::backend::sim::scene::Scenario;
+use crate::backend::{Backend, CameraFrame, Command, Limiter, LimiterConfig};
+use crate::control::approach::ApproachParams;
+use crate::control::distance::DistanceMode;
+use crate::control::operator::{Operator, Prompt};
+use crate::control::task::{Phase, TaskConfig, TaskMachine};
+use crate::emulate::rig::Rig;
+use crate::model::RobotModel;
+use crate::trial::hil::loopback_addrs;
+use crate::trial::runner::prepare;
+use crate::vision::GoalImage;
+
+/// Arguments of `wmra run`.
+#[derive(Debug, clap::Args)]
+pub struct RunArgs {
+    /// Backend: only `hw` (the simulator's trials are `wmra trial`).
+    #[arg(long, default_value = "hw", value_parser = ["hw"])]
+    pub backend: String,
+    /// Hardware configuration.
+    #[arg(long)]
+    pub config: PathBuf,
+    /// Run against emulated devices in this scene (its goal object is enrolled at its grasp
+    /// pose, as a trial does).
+    #[arg(long)]
+    pub scene: Option<PathBuf>,
+    /// The goal's enrolled image (PNG), on real hardware.
+    #[arg(long)]
+    pub goal: Option<PathBuf>,
+    /// Width of the goal object as the camera sees it (m), on real hardware.
+    #[arg(long)]
+    pub goal_width_m: Option<f64>,
+    /// Camera-to-goal-face distance at which the goal image was taken (m), on real hardware.
+    #[arg(long)]
+    pub grasp_depth_m: Option<f64>,
+    /// Delivery point of the tool in base_link, `x,y,z` (m).
+    #[arg(long, default_value = "0.5,0,0.75")]
+    pub delivery_m: String,
+    /// Where each prompt writes the camera frame to click on.
+    #[arg(long, default_value = "select.png")]
+    pub frame_out: PathBuf,
+}
+
+fn usage(flag: &str, problem: impl std::fmt::Display) -> CliError {
+    CliError::Usage {
+        flag: flag.into(),
+        problem: problem.to_string(),
+    }
+}
+
+fn parse_delivery(text: &str) -> Result<Vector3<f64>, CliError> {
+    let v: Vec<f64> = text
+        .split(',')
+        .map(|s| s.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
+        .map_err(|e| usage("--delivery-m", format!("{text:?}: {e}")))?;
+    match v.as_slice() {
+        [x, y, z] if v.iter().all(|c| c.is_finite()) => Ok(Vector3::new(*x, *y, *z)),
+        _ => Err(usage(
+            "--delivery-m",
+            format!("{text:?} is not x,y,z in metres"),
+        )),
+    }
+}
+
+/// The controller for real hardware, from the enrolled goal image on disk.
+fn hardware_task(model: &RobotModel, args: &RunArgs) -> Result<TaskMachine, CliError> {
+    let path = args
+        .goal
+        .as_ref()
+        .ok_or_else(|| usage("--goal", "required on real hardware (enroll it first)"))?;
+    let img = image::open(path)
+        .map_err(|e| usage("--goal", format!("{}: {e}", path.display())))?
+        .to_rgb8();
+    let frame = CameraFrame {
+        t_s: 0.0,
+        width_px: img.width(),
+        height_px: img.height(),
+        rgb: img.into_raw(),
+    };
+    let goal = GoalImage::from_frame(&frame)
+        .map_err(|e| usage("--goal", format!("{}: {e}", path.display())))?;
+    let positive = |flag: &str, v: Option<f64>| match v {
+        Some(v) if v.is_finite() && v > 0.0 => Ok(v),
+        Some(v) => Err(usage(flag, format!("{v} is not a positive length"))),
+        None => Err(usage(flag, "required on real hardware")),
+    };
+    let config = TaskConfig {
+        goal,
+        goal_width_m: positive("--goal-width-m", args.goal_width_m)?,
+        grasp_depth_m: positive("--grasp-depth-m", args.grasp_depth_m)?,
+        delivery_in_chair_m: parse_delivery(&args.delivery_m)?,
+        distance_mode: DistanceMode::Fused,
+        approach: ApproachParams::default(),
+    };
+    TaskMachine::new(model, config).ok_or_else(|| usage("--sensors", "no gripper IR sensor"))
+}
+
+/// Runs the task until it is done, Ctrl-C, or a fault (which needs an explicit restart).
+pub fn run(model: RobotModel, args: &RunArgs) -> Result<(), CliError> {
+    let hw = HwConfig::load(&args.config, &model).map_err(|e| usage("--config", e))?;
+    let config_dir = args.config.parent().map(PathBuf::from).unwrap_or_default();
+    let scene = args
+        .scene
+        .clone()
+        .or_else(|| hw.emulator.as_ref().map(|e| config_dir.join(&e.scene)));
+    let (rig, hw, mut task) = match scene {
+        Some(path) => {
+            let scenario = Scenario::load(&path)?;
+            let dir = path.parent().map(PathBuf::from).unwrap_or_default();
+            let rig = Rig::start(model.clone(), &scenario, &dir, &hw, loopback_addrs())
+                .map_err(|e| usage("--scene", e))?;
+            let goal = scenario
+                .goal()
+                .ok_or_else(|| usage("--scene", "the scenario has no goal object"))?;
+            let start = rig
+                .with_world(|w, _| w.object_pose(&goal.id))
+                .ok_or_else(|| usage("--scene", "the goal object is not in the world"))?;
+            let setup = prepare(&model, scenario, start, DistanceMode::Fused, |pose| {
+                rig.render_at(pose)
+            })
+            .map_err(|e| usage("--scene", e))?;
+            let hw = rig.config_for(&hw);
+            (Some(rig), hw, setup.task)
+        }
+        None => {
+            let task = hardware_task(&model, args)?;
+            (None, hw, task)
+        }
+    };
+    let interrupted = Arc::new(AtomicBool::new(false));
+    {
+        let flag = interrupted.clone();
+        ctrlc::set_handler(move || flag.store(true, Ordering::SeqCst))
+            .map_err(|e| usage("Ctrl-C", e))?;
+    }
+    let backend = HardwareBackend::connect(model.clone(), hw.clone())?;
+    let limits = LimiterConfig {
+        control_period_s: hw.control.period_s,
+        ..LimiterConfig::default()
+    };
+    let mut robot = Limiter::new(backend, limits);
+    let mut operator = ConsoleOperator::new(args.frame_out.clone());
+    let mut last_frame: Option<CameraFrame> = None;
+    let mut t = 0.0;
+    eprintln!("running; Ctrl-C stops the robot and exits");
+    while !interrupted.load(Ordering::SeqCst) {
+        let obs = match robot.read() {
+            Ok(o) => o,
+            Err(e) => {
+                task.fault(t, e.to_string());
+                return Err(e.into());
+            }
+        };
+        t = obs.t_s;
+        if let Some(f) = &obs.camera {
+            last_frame = Some(f.clone());
+        }
+        let mut command = Command::stop();
+        if task.wants_selection() {
+            if let Some(frame) = &last_frame {
+                let prompt = match task.phase() {
+                    Phase::Halted(h) => Prompt::Reselect {
+                        reason: format!("{h:?}"),
+                    },
+                    _ => Prompt::SelectGoal,
+                };
+                if let Some(click) = operator.select(&prompt, frame) {
+                    if let Err(e) = task.select(frame, click) {
+                        eprintln!("selection refused: {e}");
+                    }
+                }
+            }
+        } else {
+            command = task.update(&model, &obs);
+        }
+        if let Err(e) = robot.write(&command) {
+            task.fault(obs.t_s, e.to_string());
+            return Err(e.into());
+        }
+        if *task.phase() == Phase::Done {
+            eprintln!(
+                "done at {:.1} s: the object is at the delivery pose",
+                obs.t_s
+            );
+            break;
+        }
+    }
+    drop(robot);
+    drop(rig);
+    Ok(())
+}
