@@ -679,4 +679,41 @@
     <child link="ir_gripper"/>
     <origin xyz="0 -0.05 0.03" rpy="0 -1.5707963267948966 1.5707963267948966"/>
   </joint>
+  <!-- Point Grey Bumblebee2 (BB2-03S2, 3.8 mm lenses) stereo pair on top of the eye-in-hand
+       camera (thesis section 3.3): 157 x 36 x 47 mm bar, 12 cm baseline. REP-103 body frame at the
+       bar's centre (x forward along the approach axis, y left, z up). Placed above the C910 and
+       2.5 mm behind its front face so that neither camera sees the other (both below the near
+       plane and outside the field of view); the paddle tips appear at the bottom of its images as
+       they do in the C910's. Visual only, like camera_link: the bar can reach the forearm at
+       extreme wrist angles, and a collider would give the link its own body in the multibody
+       (collider-less links fold into arm_link_7), changing the dynamics of every trial. -->
+  <link name="stereo_link">
+    <visual name="bumblebee2">
+      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <geometry><box size="0.047 0.157 0.036"/></geometry>
+      <material name="sensor"/>
+    </visual>
+  </link>
+  <joint name="stereo_joint" type="fixed">
+    <parent link="arm_link_7"/>
+    <child link="stereo_link"/>
+    <origin xyz="0 -0.123 0.019" rpy="0 -1.5707963267948966 1.5707963267948966"/>
+  </joint>
+  <!-- left optical frame (z forward, x right, y down): on the bar's front face, 0.06 m to the
+       left (optical x = -0.06) of its centre -->
+  <link name="stereo_left_optical">
+  </link>
+  <joint name="stereo_left_optical_joint" type="fixed">
+    <parent link="stereo_link"/>
+    <child link="stereo_left_optical"/>
+    <origin xyz="0.0235 0.06 0" rpy="-1.5707963267948966 0 -1.5707963267948966"/>
+  </joint>
+  <!-- right optical frame: 0.06 m to the right (optical x = +0.06): baseline 0.12 m -->
+  <link name="stereo_right_optical">
+  </link>
+  <joint name="stereo_right_optical_joint" type="fixed">
+    <parent link="stereo_link"/>
+    <child link="stereo_right_optical"/>
+    <origin xyz="0.0235 -0.06 0" rpy="-1.5707963267948966 0 -1.5707963267948966"/>
+  </joint>
 </robot>

@@ -59,13 +59,13 @@ pub fn run(model: &RobotModel) -> Result<(), CliError> {
     }
     println!();
     println!(
-        "{:<16} {:<12} {:<14} details",
+        "{:<22} {:<12} {:<14} details",
         "sensor", "kind", "mounted on"
     );
     for c in &model.sensors.cameras {
         let i = &c.intrinsics;
         println!(
-            "{:<16} {:<12} {:<14} {}x{} px, fx {} fy {} cx {} cy {}, {} Hz",
+            "{:<22} {:<12} {:<14} {}x{} px, fx {} fy {} cx {} cy {}, {} Hz",
             c.link,
             "camera",
             mount_body(model, &c.link),
@@ -80,7 +80,7 @@ pub fn run(model: &RobotModel) -> Result<(), CliError> {
     }
     for s in &model.sensors.ir {
         println!(
-            "{:<16} {:<12} {:<14} {}: {:.2}-{:.2} m, every {:.4} s, beam {:.1} deg, noise {:.3} V",
+            "{:<22} {:<12} {:<14} {}: {:.2}-{:.2} m, every {:.4} s, beam {:.1} deg, noise {:.3} V",
             s.link,
             "infrared",
             mount_body(model, &s.link),

@@ -103,7 +103,8 @@ pub enum Command {
         #[command(flatten)]
         args: trial::TrialArgs,
     },
-    /// Render the eye-in-hand camera at the scenario's start (colour, optionally depth).
+    /// Render a camera (eye-in-hand, stereo left or right) at the scenario's start (colour,
+    /// optionally depth).
     Render {
         /// Robot description.
         #[command(flatten)]

@@ -1,4 +1,5 @@
-//! `wmra render` and `wmra enroll`: camera images of a scenario at its start.
+//! `wmra render` and `wmra enroll`: camera images of a scenario at its start (eye-in-hand
+//! camera or either camera of the stereo pair).
 
 use std::path::PathBuf;
 
@@ -7,7 +8,7 @@ use crate::backend::sim::render::{
     render_world, save_depth_png, save_png, CameraView, RenderScene, RenderedFrame, Renderer,
 };
 use crate::backend::sim::scene::Scenario;
-use crate::backend::sim::SimWorld;
+use crate::backend::sim::{SimWorld, EYE_OPTICAL, STEREO_LEFT_OPTICAL, STEREO_RIGHT_OPTICAL};
 use crate::model::RobotModel;
 use crate::trial::grasp_plan::grasp_plan;
 use crate::vision::GoalImage;
@@ -21,10 +22,11 @@ pub struct RenderArgs {
     /// Colour image to write (PNG).
     #[arg(long)]
     pub out: PathBuf,
-    /// Which camera: the eye-in-hand C910 (the Bumblebee2 stereo pair is not modelled yet).
-    #[arg(long, default_value = "eye", value_parser = ["eye"])]
-    pub camera: String,
-    /// Image width (px) [default: the camera's native width].
+    /// Which camera: the eye-in-hand C910 (`camera_optical`) or one of the Bumblebee2 stereo
+    /// pair's (`stereo_left_optical`, `stereo_right_optical`).
+    #[arg(long, value_enum, default_value_t = RenderCamera::Eye)]
+    pub camera: RenderCamera,
+    /// Image width (px) [default: the camera's native width]; the intrinsics scale with it.
     #[arg(long)]
     pub width: Option<u32>,
     /// Image height (px) [default: the camera's native height].
@@ -33,6 +35,30 @@ pub struct RenderArgs {
     /// Also write the depth image (16-bit PNG, millimetres along the optical axis).
     #[arg(long)]
     pub depth: Option<PathBuf>,
+}
+
+/// A camera `wmra render` can render from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum RenderCamera {
+    /// The eye-in-hand Logitech C910, `camera_optical`.
+    Eye,
+    /// The Bumblebee2's left camera, `stereo_left_optical`.
+    #[value(name = "stereo_left")]
+    StereoLeft,
+    /// The Bumblebee2's right camera, `stereo_right_optical`.
+    #[value(name = "stereo_right")]
+    StereoRight,
+}
+
+impl RenderCamera {
+    /// The URDF optical frame of the camera (z forward, x right, y down).
+    pub fn optical_link(self) -> &'static str {
+        match self {
+            RenderCamera::Eye => EYE_OPTICAL,
+            RenderCamera::StereoLeft => STEREO_LEFT_OPTICAL,
+            RenderCamera::StereoRight => STEREO_RIGHT_OPTICAL,
+        }
+    }
 }
 
 /// Arguments of `wmra enroll`.
@@ -56,12 +82,12 @@ fn failure(flag: &str, e: impl std::fmt::Display) -> CliError {
     }
 }
 
-fn eye_intrinsics(model: &RobotModel) -> Result<crate::model::CameraIntrinsics, CliError> {
+fn intrinsics(model: &RobotModel, link: &str) -> Result<crate::model::CameraIntrinsics, CliError> {
     model
         .sensors
-        .camera("camera_optical")
+        .camera(link)
         .map(|c| c.intrinsics)
-        .ok_or_else(|| failure("--sensors", "no camera on camera_optical"))
+        .ok_or_else(|| failure("--sensors", format!("no camera on {link}")))
 }
 
 struct Setup {
@@ -106,14 +132,16 @@ fn setup(model: &RobotModel, scene: &std::path::Path) -> Result<Setup, CliError>
     })
 }
 
-/// Renders the eye-in-hand camera at the scenario's start.
+/// Renders the chosen camera at the scenario's start: the ideal image, without the scenario's
+/// noise, exposure or motion blur.
 pub fn render(model: RobotModel, args: &RenderArgs) -> Result<(), CliError> {
     let mut s = setup(&model, &args.scene)?;
-    let intrinsics = eye_intrinsics(&model)?;
+    let link = args.camera.optical_link();
+    let intrinsics = intrinsics(&model, link)?;
     let pose = s
         .world
-        .frame_pose(&model, "camera_optical")
-        .ok_or_else(|| failure("--urdf", "camera_optical has no pose"))?;
+        .frame_pose(&model, link)
+        .ok_or_else(|| failure("--urdf", format!("{link} has no pose")))?;
     let view = CameraView {
         pose_in_world: pose,
         intrinsics,
@@ -126,7 +154,7 @@ pub fn render(model: RobotModel, args: &RenderArgs) -> Result<(), CliError> {
         save_depth_png(&frame, depth).map_err(|e| failure("--depth", e))?;
     }
     println!(
-        "{}: {}x{} from camera_optical ({})",
+        "{}: {}x{} from {link} ({})",
         args.out.display(),
         frame.width_px,
         frame.height_px,
@@ -155,7 +183,7 @@ pub fn enroll(model: RobotModel, args: &EnrollArgs) -> Result<(), CliError> {
     let pose = object.pose();
     let start = [s.scenario.start.x_m, s.scenario.start.y_m];
     let plan = grasp_plan(&model, &object, &pose, start).map_err(|e| failure("--object", e))?;
-    let intrinsics = eye_intrinsics(&model)?;
+    let intrinsics = intrinsics(&model, EYE_OPTICAL)?;
     let view = CameraView {
         pose_in_world: plan.camera_in_world,
         intrinsics,

@@ -44,6 +44,28 @@ impl SimBackend {
         })
     }
 
+    /// A simulator with the eye-in-hand camera at `camera`'s size and rate and the Bumblebee2
+    /// stereo pair at `stereo`'s: every observation with a new pair carries it in
+    /// [`Observation::stereo`], both images rendered from the same instant (textures resolved
+    /// against `base_dir`, the scenario file's directory).
+    pub fn with_stereo(
+        model: RobotModel,
+        scenario: &Scenario,
+        base_dir: &Path,
+        camera: CameraConfig,
+        stereo: CameraConfig,
+    ) -> Result<SimBackend, BackendError> {
+        let world = SimWorld::new(&model, scenario)?;
+        let mut camera = SimCamera::new(&model, scenario, base_dir, camera)?;
+        camera.fit_stereo(&model, stereo)?;
+        camera.tick(&model, &world)?;
+        Ok(SimBackend {
+            model,
+            world,
+            camera: Some(camera),
+        })
+    }
+
     /// Renders the world now from an optical-frame pose of the caller's choosing (world
     /// frame), e.g. the grasp pose when enrolling a goal image; `None` without a camera.
     pub fn render_at(
@@ -73,7 +95,7 @@ impl Backend for SimBackend {
             gripper_opening_m: self.world.gripper_opening_m(),
             ir_volts: self.world.ir_volts(),
             camera: self.camera.as_mut().and_then(SimCamera::take),
-            stereo: None,
+            stereo: self.camera.as_mut().and_then(SimCamera::take_stereo),
         })
     }
 

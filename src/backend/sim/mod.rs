@@ -4,12 +4,14 @@ mod backend;
 mod camera;
 mod chair_drive;
 mod convert;
+mod exposure;
 pub mod ir;
+mod motion_blur;
 pub mod render;
 pub mod scene;
 mod world;
 
 pub use backend::SimBackend;
-pub use camera::{CameraConfig, SimCamera};
+pub use camera::{CameraConfig, SimCamera, EYE_OPTICAL, STEREO_LEFT_OPTICAL, STEREO_RIGHT_OPTICAL};
 pub use chair_drive::{ChairDrive, ChairDriveLimits};
 pub use world::{SimWorld, CONTROL_PERIOD_S, PHYSICS_DT_S, START_ARM_Q_DEG};

@@ -1,8 +1,8 @@
-//! Scenario files (scenes/*.toml): world, objects, start pose, lights, noise, task.
+//! Scenario files (scenes/*.toml): world, objects, start pose, lights, noise, camera effects, task.
 //!
 //! A [`Scenario`] is everything a trial needs besides the robot: the static world (floor,
 //! walls, furniture, obstacles), the graspable objects, the chair's start pose, the lights, the
-//! sensor noise, the goal object, the delivery point and the ranges a trial batch randomizes
+//! sensor noise, the cameras' exposure and motion blur, the goal object, the delivery point and the ranges a trial batch randomizes
 //! within, with the seed. Units are SI, frames REP-103 (world: x forward, y left, z up, floor at
 //! z = 0). [`Scenario::load`] parses and validates; [`Scenario::save`] writes every field,
 //! defaults included, so a saved scenario documents itself.
@@ -41,7 +41,10 @@ pub use geometry::{
     TABLE_TOP_THICKNESS_M,
 };
 pub use object::{GraspableObject, ObjectShape, Texture};
-pub use setup::{ChairStart, Delivery, Light, Noise, Randomize};
+pub use setup::{
+    CameraEffects, ChairStart, Delivery, Light, Noise, Randomize, MAX_EXPOSURE_EV,
+    MAX_MOTION_BLUR_S, MOTION_BLUR_SAMPLES_RANGE,
+};
 pub use world::{Floor, Furniture, FurnitureKind, StaticBox};
 
 /// Everything a trial needs besides the robot. Plain values, freely cloned and compared;
@@ -68,6 +71,9 @@ pub struct Scenario {
     /// Sensor noise; default IR 0.015 V, camera 0.
     #[serde(default)]
     pub noise: Noise,
+    /// Exposure and motion blur of the simulated cameras; default none (0 EV, 0 s shutter).
+    #[serde(default)]
+    pub camera: CameraEffects,
     /// Where the object is handed to the user (chair `base_link` frame).
     #[serde(default)]
     pub delivery: Delivery,

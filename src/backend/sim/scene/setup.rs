@@ -1,5 +1,5 @@
-//! The trial's set-up: the chair's start pose, lights, sensor noise, delivery point and the
-//! ranges a trial batch may randomize within.
+//! The trial's set-up: the chair's start pose, lights, sensor noise, camera exposure and motion
+//! blur, delivery point and the ranges a trial batch may randomize within.
 
 use serde::{Deserialize, Serialize};
 
@@ -63,6 +63,41 @@ impl Default for Noise {
         Noise {
             ir_sigma_v: 0.015,
             camera_sigma: 0.0,
+        }
+    }
+}
+
+/// Largest exposure gain either way (stops): beyond 8 stops an 8-bit image is all black or white.
+pub const MAX_EXPOSURE_EV: f64 = 8.0;
+/// Longest shutter time (s): one control period, the furthest back the simulated cameras keep
+/// the world's poses (see [`CameraEffects::motion_blur_s`]).
+pub const MAX_MOTION_BLUR_S: f64 = 0.05;
+/// Fewest and most renders averaged for one motion-blurred frame.
+pub const MOTION_BLUR_SAMPLES_RANGE: std::ops::RangeInclusive<u32> = 2..=32;
+
+/// Exposure and motion blur of the simulated cameras (eye-in-hand and stereo pair); the
+/// defaults leave the rendered image untouched.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct CameraEffects {
+    /// Exposure gain in stops (EV, within ±[`MAX_EXPOSURE_EV`]): every 8-bit sRGB-encoded
+    /// value is multiplied by 2^ev and saturates at 255, as a digital gain after the camera's
+    /// tone curve; default 0 (no gain).
+    pub exposure_ev: f64,
+    /// Shutter time (s, 0..=[`MAX_MOTION_BLUR_S`]): a frame taken at t integrates the scene
+    /// over [t - shutter, t]; default 0 (an instantaneous, sharp frame).
+    pub motion_blur_s: f64,
+    /// Renders averaged over the shutter when `motion_blur_s` > 0 (within
+    /// [`MOTION_BLUR_SAMPLES_RANGE`]); default 6.
+    pub motion_blur_samples: u32,
+}
+
+impl Default for CameraEffects {
+    fn default() -> Self {
+        CameraEffects {
+            exposure_ev: 0.0,
+            motion_blur_s: 0.0,
+            motion_blur_samples: 6,
         }
     }
 }

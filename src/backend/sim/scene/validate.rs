@@ -8,8 +8,8 @@ use nalgebra::Vector2;
 
 use super::geometry::{Rect, SHELF_PANEL_THICKNESS_M, TABLE_LEG_SIDE_M, TABLE_TOP_THICKNESS_M};
 use super::{
-    Furniture, FurnitureKind, GraspableObject, ObjectShape, Scenario, ScenarioError, StaticBox,
-    Texture,
+    CameraEffects, Furniture, FurnitureKind, GraspableObject, ObjectShape, Scenario, ScenarioError,
+    StaticBox, Texture, MAX_EXPOSURE_EV, MAX_MOTION_BLUR_S, MOTION_BLUR_SAMPLES_RANGE,
 };
 
 /// How far an object's base may be from its support's top surface (m).
@@ -202,6 +202,7 @@ pub(super) fn validate(s: &Scenario, file: &Path) -> Result<(), ScenarioError> {
     }
     c.non_negative("noise.ir_sigma_v", s.noise.ir_sigma_v)?;
     c.non_negative("noise.camera_sigma", s.noise.camera_sigma)?;
+    camera_effects(&c, &s.camera)?;
     c.finite_all("delivery.position_m", &s.delivery.position_m)?;
     let r = &s.randomize;
     c.non_negative("randomize.start_xy_m", r.start_xy_m)?;
@@ -214,6 +215,43 @@ pub(super) fn validate(s: &Scenario, file: &Path) -> Result<(), ScenarioError> {
     goal_exists(&c, s)?;
     start_clear(&c, s)?;
     objects_rest(&c, s)
+}
+
+/// Exposure within ±[`MAX_EXPOSURE_EV`], shutter within 0..=[`MAX_MOTION_BLUR_S`], sample
+/// count within [`MOTION_BLUR_SAMPLES_RANGE`].
+fn camera_effects(c: &Check, e: &CameraEffects) -> Result<(), ScenarioError> {
+    c.finite("camera.exposure_ev", e.exposure_ev)?;
+    if e.exposure_ev.abs() > MAX_EXPOSURE_EV {
+        return Err(c.err(
+            "camera.exposure_ev",
+            format!(
+                "must be within -{MAX_EXPOSURE_EV}..={MAX_EXPOSURE_EV} stops, got {}",
+                e.exposure_ev
+            ),
+        ));
+    }
+    c.non_negative("camera.motion_blur_s", e.motion_blur_s)?;
+    if e.motion_blur_s > MAX_MOTION_BLUR_S {
+        return Err(c.err(
+            "camera.motion_blur_s",
+            format!(
+                "must be at most {MAX_MOTION_BLUR_S} s (one control period), got {}",
+                e.motion_blur_s
+            ),
+        ));
+    }
+    if !MOTION_BLUR_SAMPLES_RANGE.contains(&e.motion_blur_samples) {
+        return Err(c.err(
+            "camera.motion_blur_samples",
+            format!(
+                "must be within {}..={}, got {}",
+                MOTION_BLUR_SAMPLES_RANGE.start(),
+                MOTION_BLUR_SAMPLES_RANGE.end(),
+                e.motion_blur_samples
+            ),
+        ));
+    }
+    Ok(())
 }
 
 /// No id appears twice across walls, obstacles, furniture and objects.
