@@ -25,6 +25,8 @@ fn check_prints_the_joint_table() {
         "gripper_right_joint",
         "ir_front_left",
         "camera_optical",
+        "stereo_left_optical",
+        "stereo_right_optical",
     ] {
         assert!(out.contains(name), "{name} missing from:\n{out}");
     }
@@ -219,6 +221,48 @@ fn render_writes_a_colour_and_a_depth_png_of_the_requested_size() {
     assert_eq!((img.width(), img.height()), (250, 180));
     let d = image::open(&depth).unwrap().into_luma16();
     assert!(d.pixels().any(|p| p.0[0] > 0), "depth image is empty");
+}
+
+#[test]
+fn render_from_the_stereo_pair_at_its_native_or_requested_size() {
+    let dir = std::env::temp_dir().join(format!("wmra-cli-stereo-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let (rgb, depth) = (dir.join("right.png"), dir.join("right-depth.png"));
+    let (code, out, err) = wmra(&[
+        "render",
+        "--camera",
+        "stereo_right",
+        "--out",
+        rgb.to_str().unwrap(),
+        "--depth",
+        depth.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(out.contains("stereo_right_optical"), "{out}");
+    let img = image::open(&rgb).unwrap();
+    assert_eq!((img.width(), img.height()), (648, 488));
+    let d = image::open(&depth).unwrap().into_luma16();
+    assert_eq!(d.dimensions(), (648, 488));
+    assert!(d.pixels().any(|p| p.0[0] > 0), "depth image is empty");
+    let left = dir.join("left.png");
+    let (code, _, err) = wmra(&[
+        "render",
+        "--camera",
+        "stereo_left",
+        "--width",
+        "324",
+        "--height",
+        "244",
+        "--out",
+        left.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let img = image::open(&left).unwrap();
+    assert_eq!((img.width(), img.height()), (324, 244));
+    let (code, _, err) = wmra(&["render", "--camera", "stereo", "--out", "x.png"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("stereo_left"), "{err}");
+    std::fs::remove_dir_all(&dir).ok();
 }
 
 #[test]

@@ -118,6 +118,54 @@ fn camera_optical_frame_looks_along_the_approach_axis() {
 }
 
 #[test]
+fn stereo_pair_looks_along_the_approach_axis_with_a_12_cm_baseline() {
+    let m = RobotModel::load_default().unwrap();
+    let q = [90.0f64, 90.0, 0.0, 90.0, 90.0, 60.0, 0.0].map(f64::to_radians);
+    let tool = tool_pose(&m.arm, &q);
+    let link7 = tool * m.arm.tool_in_last.inverse();
+    let approach = tool.rotation * Vector3::z();
+    let pose = |name: &str| {
+        let mount = m.mount(name).unwrap();
+        assert_eq!(mount.body, "arm_link_7", "{name}");
+        link7 * mount.offset
+    };
+    let (left, right, eye) = (
+        pose("stereo_left_optical"),
+        pose("stereo_right_optical"),
+        pose("camera_optical"),
+    );
+    for (name, p) in [("left", left), ("right", right)] {
+        assert!(
+            p.rotation.angle_to(&eye.rotation) < 1e-9,
+            "{name} optical frame not parallel to camera_optical"
+        );
+        assert!((p.rotation * Vector3::z() - approach).norm() < 1e-9);
+    }
+    let right_in_left = left.inverse() * right;
+    assert!(
+        (right_in_left.translation.vector - Vector3::new(0.12, 0.0, 0.0)).norm() < 1e-9,
+        "right at {} in the left optical frame",
+        right_in_left.translation.vector
+    );
+    // Above the eye camera (optical -y is up) and not in front of it.
+    let mid = eye.inverse_transform_point(&nalgebra::Point3::from(
+        (left.translation.vector + right.translation.vector) / 2.0,
+    ));
+    assert!(
+        mid.y < -0.02 && mid.z <= 0.015,
+        "stereo midpoint at {mid} in camera_optical"
+    );
+    let k = m.sensors.camera("stereo_left_optical").unwrap().intrinsics;
+    assert_eq!((k.width_px, k.height_px), (648, 488));
+    assert_eq!(
+        Some(k),
+        m.sensors
+            .camera("stereo_right_optical")
+            .map(|c| c.intrinsics)
+    );
+}
+
+#[test]
 fn inline_sensor_fixture_loads() {
     let m = load(&bundled_urdf(), SENSORS).unwrap();
     assert_eq!(m.sensors.ir.len(), 1);

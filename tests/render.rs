@@ -414,7 +414,9 @@ fn compare(actual: &image::RgbImage, golden: &image::RgbImage) -> (f64, f64, ima
     (sum as f64 / (3.0 * n) / 255.0, big as f64 / n, diff)
 }
 
-fn golden(scene_name: &str) {
+/// Renders `scene_name` at its start from the optical frame `camera` at `size` and compares
+/// with `tests/golden/<golden_name>.png`.
+fn golden_of(scene_name: &str, camera: &str, size: (u32, u32), golden_name: &str) {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let scene_path = root.join("scenes").join(format!("{scene_name}.toml"));
     let s = Scenario::load(&scene_path).expect("scene loads");
@@ -423,26 +425,20 @@ fn golden(scene_name: &str) {
     let mut r = renderer();
     let scene = RenderScene::new(&r, &model, &s, &root.join("scenes")).expect("scene builds");
     let view = CameraView {
-        pose_in_world: world
-            .frame_pose(&model, "camera_optical")
-            .expect("camera pose"),
-        intrinsics: model
-            .sensors
-            .camera("camera_optical")
-            .expect("camera")
-            .intrinsics,
-        width_px: 320,
-        height_px: 240,
+        pose_in_world: world.frame_pose(&model, camera).expect("camera pose"),
+        intrinsics: model.sensors.camera(camera).expect("camera").intrinsics,
+        width_px: size.0,
+        height_px: size.1,
     };
     let f = render_world(&mut r, &scene, &world, &model, &s, &view).expect("renders");
     let dir = root.join("tests/golden");
-    let golden_path = dir.join(format!("{scene_name}.png"));
+    let golden_path = dir.join(format!("{golden_name}.png"));
     if std::env::var("WMRA_UPDATE_GOLDEN").is_ok_and(|v| v == "1") {
         std::fs::create_dir_all(&dir).expect("golden dir");
         save_png(&f, &golden_path).expect("golden written");
         return;
     }
-    let actual = image::RgbImage::from_raw(320, 240, f.rgb.clone()).expect("frame size");
+    let actual = image::RgbImage::from_raw(size.0, size.1, f.rgb.clone()).expect("frame size");
     let expected = image::open(&golden_path)
         .unwrap_or_else(|e| {
             panic!(
@@ -451,14 +447,14 @@ fn golden(scene_name: &str) {
             )
         })
         .into_rgb8();
-    assert_eq!(expected.dimensions(), (320, 240), "golden size");
+    assert_eq!(expected.dimensions(), size, "golden size");
     let (mean, frac, diff) = compare(&actual, &expected);
     if mean >= 2.0 / 255.0 || frac >= 0.01 {
-        let out = |kind: &str| -> PathBuf { dir.join(format!("{scene_name}.{kind}.png")) };
+        let out = |kind: &str| -> PathBuf { dir.join(format!("{golden_name}.{kind}.png")) };
         save_png(&f, &out("actual")).expect("actual written");
         diff.save(out("diff")).expect("diff written");
         panic!(
-            "{scene_name}: mean difference {:.2}/255, {:.2}% of pixels off by > 32 \
+            "{golden_name}: mean difference {:.2}/255, {:.2}% of pixels off by > 32 \
              (limits 2/255, 1%); see {} and {} (adapter: {})",
             mean * 255.0,
             frac * 100.0,
@@ -467,6 +463,21 @@ fn golden(scene_name: &str) {
             r.adapter_info()
         );
     }
+}
+
+/// The eye-in-hand camera's view of `scene_name` at 320x240, as the thesis processed it.
+fn golden(scene_name: &str) {
+    golden_of(scene_name, "camera_optical", (320, 240), scene_name);
+}
+
+#[test]
+fn golden_kitchen_stereo_left() {
+    golden_of(
+        "kitchen",
+        "stereo_left_optical",
+        (324, 244),
+        "kitchen-stereo-left",
+    );
 }
 
 #[test]

@@ -162,6 +162,10 @@ fn save_load_round_trip_writes_defaults() {
         "size_m = [12.0, 12.0]",
         "ir_sigma_v = 0.015",
         "camera_sigma = 0.0",
+        "[camera]",
+        "exposure_ev = 0.0",
+        "motion_blur_s = 0.0",
+        "motion_blur_samples = 6",
         "position_m = [0.5, 0.0, 0.75]",
         "start_xy_m = 0.0",
         "intensity = 1.0",
@@ -212,6 +216,33 @@ fn unknown_fields_are_rejected() {
         &fixture_with("texture = { pattern = 3 }", "texture = { stripes = 3 }"),
         &["cannot parse", "stripes"],
     );
+}
+
+#[test]
+fn camera_effects_are_bounded() {
+    let with = |table: &str| format!("{FIXTURE}\n[camera]\n{table}\n");
+    assert_error(
+        &with("motion_blur_s = -0.01"),
+        &["camera.motion_blur_s", "must not be negative", "-0.01"],
+    );
+    assert_error(
+        &with("motion_blur_s = 0.2"),
+        &["camera.motion_blur_s", "at most 0.05", "0.2"],
+    );
+    assert_error(
+        &with("exposure_ev = nan"),
+        &["camera.exposure_ev", "finite", "NaN"],
+    );
+    assert_error(&with("exposure_ev = -9.5"), &["camera.exposure_ev", "-9.5"]);
+    assert_error(
+        &with("motion_blur_s = 0.03\nmotion_blur_samples = 1"),
+        &["camera.motion_blur_samples", "2..=32", "got 1"],
+    );
+    assert_error(&with("shutter_s = 0.01"), &["cannot parse", "shutter_s"]);
+    let ok = parse(&with("exposure_ev = 1.5\nmotion_blur_s = 0.02")).unwrap();
+    assert_eq!(ok.camera.exposure_ev, 1.5);
+    assert_eq!(ok.camera.motion_blur_s, 0.02);
+    assert_eq!(ok.camera.motion_blur_samples, 6);
 }
 
 #[test]
