@@ -1,5 +1,7 @@
 //! Camera cost: render + read-back of the eye-in-hand view at the scenario start, for each
-//! shipped scene at 640x480 and 320x240. Prints frames per second besides criterion's report.
+//! shipped scene at 640x480 and 320x240, and of one Bumblebee2 stereo pair (left + right) in
+//! the kitchen at 648x488 and 324x244. Prints frames (pairs) per second besides criterion's
+//! report.
 
 use std::hint::black_box;
 use std::path::Path;
@@ -13,6 +15,7 @@ use wmra::model::RobotModel;
 
 const SCENES: [&str; 3] = ["kitchen", "obstacle", "shelf"];
 const SIZES: [(u32, u32); 2] = [(640, 480), (320, 240)];
+const STEREO_SIZES: [(u32, u32); 2] = [(648, 488), (324, 244)];
 
 struct Setup {
     model: RobotModel,
@@ -35,18 +38,10 @@ fn setup(renderer: &Renderer, name: &str) -> Setup {
     }
 }
 
-fn view(s: &Setup, (w, h): (u32, u32)) -> CameraView {
+fn view(s: &Setup, optical: &str, (w, h): (u32, u32)) -> CameraView {
     CameraView {
-        pose_in_world: s
-            .world
-            .frame_pose(&s.model, "camera_optical")
-            .expect("camera pose"),
-        intrinsics: s
-            .model
-            .sensors
-            .camera("camera_optical")
-            .expect("camera")
-            .intrinsics,
+        pose_in_world: s.world.frame_pose(&s.model, optical).expect("camera pose"),
+        intrinsics: s.model.sensors.camera(optical).expect("camera").intrinsics,
         width_px: w,
         height_px: h,
     }
@@ -58,7 +53,7 @@ fn render(c: &mut Criterion) {
     for name in SCENES {
         let s = setup(&renderer, name);
         for size in SIZES {
-            let v = view(&s, size);
+            let v = view(&s, "camera_optical", size);
             let mut frame = || {
                 render_world(&mut renderer, &s.scene, &s.world, &s.model, &s.scenario, &v)
                     .expect("renders")
@@ -81,9 +76,42 @@ fn render(c: &mut Criterion) {
     }
 }
 
+fn stereo(c: &mut Criterion) {
+    let mut renderer = Renderer::new().unwrap_or_else(|e| panic!("{e}"));
+    let s = setup(&renderer, "kitchen");
+    for size in STEREO_SIZES {
+        let views = [
+            view(&s, "stereo_left_optical", size),
+            view(&s, "stereo_right_optical", size),
+        ];
+        let mut pair = || {
+            views.map(|v| {
+                render_world(&mut renderer, &s.scene, &s.world, &s.model, &s.scenario, &v)
+                    .expect("renders")
+            })
+        };
+        pair();
+        let n = 20;
+        let start = Instant::now();
+        for _ in 0..n {
+            black_box(pair());
+        }
+        let per_pair = start.elapsed().as_secs_f64() / f64::from(n);
+        println!(
+            "stereo kitchen {}x{}: {:.1} ms per pair (render + read-back of both)",
+            size.0,
+            size.1,
+            per_pair * 1e3
+        );
+        c.bench_function(&format!("stereo pair kitchen {}x{}", size.0, size.1), |b| {
+            b.iter(|| black_box(pair()))
+        });
+    }
+}
+
 criterion_group! {
     name = benches;
     config = Criterion::default().sample_size(20);
-    targets = render
+    targets = render, stereo
 }
 criterion_main!(benches);
