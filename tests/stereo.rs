@@ -1,6 +1,7 @@
 //! The Bumblebee2 stereo pair and the cameras' exposure and motion blur: disparity equals
 //! f B / Z, the pair arrives in observations at its rate, +1 EV doubles unsaturated values,
-//! motion blur smears a moving view and leaves a still one alone.
+//! motion blur smears a moving view and leaves a still one alone, and the disparity zones read
+//! a box's distance.
 //!
 //! These tests need a wgpu adapter (Mesa's lavapipe or llvmpipe on a machine without a GPU).
 
@@ -10,8 +11,9 @@ use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vect
 use wmra::backend::sim::render::{CameraView, RenderScene, RenderedFrame, Renderer};
 use wmra::backend::sim::scene::Scenario;
 use wmra::backend::sim::{CameraConfig, SimBackend, STEREO_LEFT_OPTICAL, STEREO_RIGHT_OPTICAL};
-use wmra::backend::{Backend, CameraFrame, Command};
+use wmra::backend::{Backend, CameraFrame, Command, StereoFrame};
 use wmra::model::RobotModel;
+use wmra::vision::{disparity_map, stereo_zone_distances, StereoRig, ZoneConfig};
 
 fn model() -> RobotModel {
     RobotModel::load_default().expect("bundled model loads")
@@ -289,4 +291,101 @@ fn motion_blur_smears_a_moving_view_and_leaves_a_still_one_alone() {
     );
     assert!(still < 0.05, "a still view changed by {still:.4}/255");
     assert!(frac < 0.001, "a still view changed {off} values by > 2");
+}
+
+#[test]
+fn disparity_zones_read_a_box_at_its_distance() {
+    let m = model();
+    let k = m
+        .sensors
+        .camera(STEREO_LEFT_OPTICAL)
+        .expect("left camera")
+        .intrinsics;
+    let right_in_left = m.mount(STEREO_LEFT_OPTICAL).expect("left").offset.inverse()
+        * m.mount(STEREO_RIGHT_OPTICAL).expect("right").offset;
+    let (w, h) = (324, 244);
+    let rig = StereoRig {
+        focal_px: k.fx_px * f64::from(w) / f64::from(k.width_px),
+        baseline_m: right_in_left.translation.vector.norm(),
+    };
+    let config = ZoneConfig::default();
+    // The pair 1 m up looking along world +x; a tall textured box on the floor whose front face
+    // is `z` ahead, spanning world y 0..0.6 m: the image's left half (optical x is world -y).
+    let left_pose = look([0.0, 0.0, 1.0], Vector3::x(), -Vector3::z());
+    let right_pose = left_pose * right_in_left;
+    let mut r = Renderer::new().expect("renderer");
+    for z in [0.7, 1.0, 1.5] {
+        let text = format!(
+            r#"
+name = "zones fixture"
+seed = 1
+goal_object = "board"
+[start]
+x_m = -3.0
+[[objects]]
+id = "board"
+shape = {{ kind = "box", size_m = [0.1, 0.6, 1.2] }}
+mass_kg = 1.0
+texture = {{ pattern = 11 }}
+position_m = [{}, 0.3, 0.0]
+"#,
+            z + 0.05
+        );
+        let s = Scenario::from_toml_str(Path::new("zones.toml"), &text).expect("fixture");
+        let scene = RenderScene::new(&r, &m, &s, Path::new(".")).expect("scene");
+        let mut image = |pose: Isometry3<f64>| {
+            let view = CameraView {
+                pose_in_world: pose,
+                intrinsics: k,
+                width_px: w,
+                height_px: h,
+            };
+            let objects = |id: &str| s.objects.iter().find(|o| o.id == id).map(|o| o.pose());
+            let f = r
+                .render(&scene, &|_| None, &objects, &view, &s.lights)
+                .expect("renders");
+            CameraFrame {
+                t_s: 0.0,
+                width_px: f.width_px,
+                height_px: f.height_px,
+                rgb: f.rgb,
+            }
+        };
+        let pair = StereoFrame {
+            left: image(left_pose),
+            right: image(right_pose),
+        };
+        let start = std::time::Instant::now();
+        let zones = stereo_zone_distances(&pair, &rig, &config).expect("zones");
+        let ms = start.elapsed().as_secs_f64() * 1e3;
+        println!("box at {z} m: zones {zones:.3?} ({ms:.1} ms)");
+        assert_eq!(zones.len(), 8);
+        // Zone 2 (columns 81..121) lies on the box's face at every distance.
+        let d = zones[2].unwrap_or_else(|| panic!("box at {z} m: zone 2 has no distance"));
+        assert!(
+            (d - z).abs() < 0.05 * z,
+            "box at {z} m: zone 2 reads {d:.3} m"
+        );
+        // The right-most zone sees only the far floor (3 m and beyond) and empty space.
+        assert!(
+            zones[7].is_none_or(|far| far > 2.0),
+            "box at {z} m: zone 7 reads {:?}",
+            zones[7]
+        );
+    }
+    let bad = ZoneConfig {
+        num_disparities: 40,
+        ..config
+    };
+    let flat = CameraFrame {
+        t_s: 0.0,
+        width_px: 64,
+        height_px: 8,
+        rgb: vec![0; 64 * 8 * 3],
+    };
+    let err = disparity_map(&flat, &flat, &bad).unwrap_err().to_string();
+    assert!(
+        err.contains("num_disparities") && err.contains("40"),
+        "{err}"
+    );
 }

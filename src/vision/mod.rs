@@ -1,6 +1,7 @@
 //! Vision of thesis chapters 3 and 4 through OpenCV: the CamShift tracker of the approach phase
-//! (section 3.1), the SIFT goal database and per-frame matcher of the grasping phase (section 4.1)
-//! and image-based visual servoing (section 4.2, eq. 4.1-4.8).
+//! (section 3.1), the stereo pair's disparity zones (section 3.3), the SIFT goal database and
+//! per-frame matcher of the grasping phase (section 4.1) and image-based visual servoing
+//! (section 4.2, eq. 4.1-4.8).
 //!
 //! Conventions: images are row-major RGB8 buffers ([`crate::backend::CameraFrame`]); pixel
 //! coordinates are `u` right, `v` down, with the origin at the centre of the top-left pixel; the
@@ -8,12 +9,17 @@
 //! m/s and rad/s. Every function is deterministic and returns errors instead of panicking.
 
 pub mod camshift;
+pub mod disparity;
 pub mod goal_db;
 pub mod ibvs;
 pub mod image;
 pub mod matcher;
 
 pub use camshift::{CamShiftTracker, LostReason, Track, TrackEllipse, TrackUpdate};
+pub use disparity::{
+    depth_from_disparity, disparity_map, stereo_zone_distances, zone_distances, DisparityMap,
+    StereoRig, ZoneConfig,
+};
 pub use goal_db::{GoalDatabase, GoalImage};
 pub use ibvs::{camera_twist_to_tool, IbvsController, IbvsLimits, IbvsOutput};
 pub use image::PixelRect;
@@ -62,6 +68,9 @@ pub enum VisionError {
     /// Inputs to visual servoing are inconsistent (length mismatch, too few points, bad depth).
     #[error("visual servoing input: {0}")]
     BadServoInput(String),
+    /// Inputs to the stereo disparity zones are inconsistent (image sizes, settings, rig).
+    #[error("stereo disparity input: {0}")]
+    BadStereoInput(String),
     /// An OpenCV call failed.
     #[error("OpenCV error {code}: {message}")]
     OpenCv {
