@@ -130,7 +130,12 @@ fn labjack_out_of_range_tdac_is_refused_before_sending() {
     client.write_tdac(1.0, 2.0).unwrap();
     // A server that never answers: anything actually sent would end in a timeout.
     emulator.set_fault(LabJackFault::Silent);
-    for (a, b) in [(10.5, 1.0), (1.0, -0.1), (f64::NAN, 1.0), (1.0, f64::INFINITY)] {
+    for (a, b) in [
+        (10.5, 1.0),
+        (1.0, -0.1),
+        (f64::NAN, 1.0),
+        (1.0, f64::INFINITY),
+    ] {
         let started = Instant::now();
         let err = client.write_tdac(a, b).unwrap_err();
         assert!(started.elapsed() < TIMEOUT / 2, "{err} took too long");

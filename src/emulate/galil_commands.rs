@@ -254,8 +254,10 @@ mod tests {
 
     #[test]
     fn data_commands_end_with_crlf_colon() {
-        let mut g = GalilState::default();
-        g.position_counts = [100, -20, 0, 0, 0, 0, 0, 0];
+        let mut g = GalilState {
+            position_counts: [100, -20, 0, 0, 0, 0, 0, 0],
+            ..GalilState::default()
+        };
         assert_eq!(g.execute_line("TP"), " 100, -20, 0, 0, 0, 0, 0, 0\r\n:");
         assert_eq!(g.execute_line("MG _BN"), " 12345.0000\r\n:");
         assert_eq!(g.execute_line("\u{12}\u{16}"), "DMC2183 Rev 1.0o\r\n:");
