@@ -126,7 +126,7 @@ fn labjack_words_are_big_endian_high_word_first() {
 
 #[test]
 fn labjack_out_of_range_tdac_is_refused_before_sending() {
-    let (mut emulator, mut client) = labjack();
+    let (emulator, mut client) = labjack();
     client.write_tdac(1.0, 2.0).unwrap();
     // A server that never answers: anything actually sent would end in a timeout.
     emulator.set_fault(LabJackFault::Silent);
@@ -194,7 +194,7 @@ fn labjack_unmapped_register_is_an_exception_naming_it() {
 
 #[test]
 fn labjack_kill_mid_session_errors_within_the_timeout() {
-    let (mut emulator, mut client) = labjack();
+    let (emulator, mut client) = labjack();
     client.read_ain(&[0, 1]).unwrap();
     emulator.kill();
     let started = Instant::now();
@@ -422,7 +422,7 @@ fn galil_stalled_controller_is_a_timeout_and_recovers() {
 
 #[test]
 fn galil_kill_mid_session_errors_within_the_timeout() {
-    let (mut emulator, mut client) = galil();
+    let (emulator, mut client) = galil();
     client.jog(&[1; 8]).unwrap();
     emulator.kill();
     let started = Instant::now();
