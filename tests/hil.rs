@@ -36,7 +36,7 @@ fn options(m: &RobotModel, seed: u64) -> TrialOptions {
     TrialOptions::standard(seed, CameraConfig::thesis(&c.intrinsics))
 }
 
-/// Runs a HIL trial and calls `inject(plant)` once, 2 s into the approach; returns the outcome
+/// Runs a HIL trial and calls `inject(plant)` once, 1 s into the approach; returns the outcome
 /// and when the fault was injected.
 fn trial_with_fault(inject: impl Fn(&HilPlant)) -> (TrialOutcome, Instant, HilPlantProbe) {
     let m = model();
@@ -49,13 +49,19 @@ fn trial_with_fault(inject: impl Fn(&HilPlant)) -> (TrialOutcome, Instant, HilPl
     let outcome = drive_observed(&m, &mut plant, setup, &opts, |plant, phase, t| {
         if *phase == Phase::Approach {
             let since = *approach_t.get_or_insert(t);
-            if injected.is_none() && t - since > 2.0 {
+            if injected.is_none() && t - since > 1.0 {
                 inject(plant);
                 injected = Some(Instant::now());
             }
         }
     });
-    let at = injected.expect("the approach began and the fault was injected");
+    let Some(at) = injected else {
+        let r = &outcome.report;
+        panic!(
+            "the trial ended before the fault: {:?} {} {:?}",
+            r.cause, r.detail, r.phases
+        );
+    };
     // Let the stop deadline pass, then look at what the devices are doing.
     let deadline = at + Duration::from_millis(100);
     if let Some(left) = deadline.checked_duration_since(Instant::now()) {

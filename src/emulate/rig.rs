@@ -15,7 +15,7 @@ use nalgebra::Isometry3;
 use super::camera::MjpegCamera;
 use super::galil::{GalilEmulator, GalilState};
 use super::labjack::{LabJackEmulator, T7State};
-use crate::backend::hw::failsafe::HeartbeatMonitor;
+use crate::backend::hw::failsafe::{HeartbeatMonitor, FAILSAFE_CHECK_S};
 use crate::backend::hw::HwConfig;
 use crate::backend::joystick::JoystickVolts;
 use crate::backend::sim::scene::Scenario;
@@ -67,7 +67,6 @@ struct Plant {
     model: RobotModel,
     world: SimWorld,
     camera: SimCamera,
-    failsafe: HeartbeatMonitor,
     /// Ticks the emulator fell too far behind the wall clock.
     slips: u64,
     /// The simulation's failure, after which the plant no longer advances.
@@ -82,6 +81,7 @@ pub struct Rig {
     plant: Arc<Mutex<Plant>>,
     stop: Arc<AtomicBool>,
     thread: Option<JoinHandle<()>>,
+    failsafe: Option<JoinHandle<()>>,
 }
 
 fn lock(plant: &Mutex<Plant>) -> MutexGuard<'_, Plant> {
@@ -133,7 +133,6 @@ impl Rig {
             model,
             world,
             camera,
-            failsafe: HeartbeatMonitor::default(),
             slips: 0,
             error: None,
         };
@@ -155,7 +154,22 @@ impl Rig {
                     })
                 })?
         };
+        let failsafe = {
+            let (stop, lj) = (stop.clone(), labjack.state());
+            let tdacs = (usize::from(hw.labjack.turn_tdac), usize::from(hw.labjack.speed_tdac));
+            let centre_ain = usize::from(hw.labjack.centre_tap_ain);
+            std::thread::Builder::new()
+                .name("emulated-t7-failsafe".into())
+                .spawn(move || run_failsafe(&stop, &lj, tdacs, centre_ain))
+                .map_err(|e| {
+                    EmulateError::Sim(BackendError::Device {
+                        device: "emulator".into(),
+                        message: e.to_string(),
+                    })
+                })?
+        };
         Ok(Rig {
+            failsafe: Some(failsafe),
             labjack,
             galil,
             camera: mjpeg,
@@ -226,8 +240,32 @@ impl Rig {
 impl Drop for Rig {
     fn drop(&mut self) {
         self.stop.store(true, Ordering::Relaxed);
-        if let Some(t) = self.thread.take() {
+        for t in [self.thread.take(), self.failsafe.take()].into_iter().flatten() {
             let _ = t.join();
+        }
+    }
+}
+
+/// The emulated T7's failsafe script (`backend::hw::failsafe`): every 10 ms of wall time, if
+/// the host's heartbeat has not changed for the timeout, both TDACs go to the centre tap.
+fn run_failsafe(
+    stop: &AtomicBool,
+    labjack: &Mutex<T7State>,
+    (turn_tdac, speed_tdac): (usize, usize),
+    centre_ain: usize,
+) {
+    let mut monitor = HeartbeatMonitor::default();
+    let mut last = Instant::now();
+    while !stop.load(Ordering::Relaxed) {
+        std::thread::sleep(Duration::from_secs_f64(FAILSAFE_CHECK_S));
+        let now = Instant::now();
+        let dt = (now - last).as_secs_f64();
+        last = now;
+        let mut s = labjack.lock().unwrap_or_else(|e| e.into_inner());
+        if monitor.update(s.user_ram_u32[0], dt) {
+            let centre = s.ain_v[centre_ain];
+            s.tdac_v[turn_tdac] = centre;
+            s.tdac_v[speed_tdac] = centre;
         }
     }
 }
@@ -274,21 +312,13 @@ impl Wiring {
     /// chair controller's joystick-fault rule.
     fn inputs(
         &self,
-        plant: &mut Plant,
+        plant: &Plant,
         labjack: &Mutex<T7State>,
         galil: &Mutex<GalilState>,
-        dt_s: f64,
     ) -> (PlantInputs, JoystickVolts) {
-        let calibration = plant.world.joystick_calibration();
-        let idle = calibration.idle();
+        let idle = plant.world.joystick_calibration().idle();
         let mut volts = {
-            let mut s = labjack.lock().unwrap_or_else(|e| e.into_inner());
-            let heartbeat = s.user_ram_u32[0];
-            if plant.failsafe.update(heartbeat, dt_s) {
-                // The failsafe script writes the centre tap to both TDACs.
-                s.tdac_v[self.turn_tdac] = idle.turn_v;
-                s.tdac_v[self.speed_tdac] = idle.speed_v;
-            }
+            let s = labjack.lock().unwrap_or_else(|e| e.into_inner());
             JoystickVolts {
                 turn_v: s.tdac_v[self.turn_tdac],
                 speed_v: s.tdac_v[self.speed_tdac],
@@ -383,7 +413,7 @@ fn run_plant(
         {
             let mut p = lock(plant);
             if p.error.is_none() {
-                if let Err(e) = step(&mut p, wiring, labjack, galil, camera, tick_s) {
+                if let Err(e) = step(&mut p, wiring, labjack, galil, camera) {
                     tracing::error!("emulated plant stopped: {e}");
                     p.error = Some(e);
                 }
@@ -406,9 +436,8 @@ fn step(
     labjack: &Mutex<T7State>,
     galil: &Mutex<GalilState>,
     camera: &MjpegCamera,
-    tick_s: f64,
 ) -> Result<(), String> {
-    let (inputs, volts) = wiring.inputs(p, labjack, galil, tick_s);
+    let (inputs, volts) = wiring.inputs(p, labjack, galil);
     let Plant {
         model,
         world,

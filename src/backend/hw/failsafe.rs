@@ -12,8 +12,12 @@
 /// 46100 (`t7_map::USER_RAM0_U32`; verify against the installed LJM's ljm_constants.json
 /// before deployment).
 pub const HEARTBEAT_SLOT: u16 = 0;
-/// A heartbeat unchanged for this long puts the chair at idle (s).
-pub const FAILSAFE_TIMEOUT_S: f64 = 0.1;
+/// A heartbeat unchanged for this long puts the chair at idle (s): with the script's 10 ms
+/// check, the chair is at idle within 0.1 s of the last heartbeat, so within 0.1 s of any
+/// failure after it; a late heartbeat under load only idles the chair until the next one.
+pub const FAILSAFE_TIMEOUT_S: f64 = 0.08;
+/// How often the failsafe script checks the heartbeat (s).
+pub const FAILSAFE_CHECK_S: f64 = 0.01;
 
 /// The on-device Lua script (load it with Kipling or LJM's `LUA_SOURCE_WRITE`, set it to run
 /// at start-up). Checks every 10 ms; TDAC0 30000 and TDAC1 30002 are FLOAT32 (type 3), AIN0 at
@@ -32,7 +36,7 @@ while true do
     else
       silent_ms = silent_ms + 10
     end
-    if silent_ms >= 100 then
+    if silent_ms >= 80 then
       local centre = MB.R(0, 3)
       MB.W(30000, 3, centre)
       MB.W(30002, 3, centre)
