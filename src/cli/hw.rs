@@ -1,7 +1,7 @@
 //! `wmra hw check` and `wmra emulate`: the hardware path's devices and their emulators.
 
 use std::net::SocketAddr;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use super::CliError;
@@ -51,7 +51,7 @@ pub struct EmulateArgs {
     pub duration_s: Option<f64>,
 }
 
-fn load_config(model: &RobotModel, path: &PathBuf) -> Result<HwConfig, CliError> {
+fn load_config(model: &RobotModel, path: &Path) -> Result<HwConfig, CliError> {
     HwConfig::load(path, model).map_err(|e| CliError::Usage {
         flag: "--config".into(),
         problem: e.to_string(),

@@ -156,7 +156,10 @@ impl Rig {
         };
         let failsafe = {
             let (stop, lj) = (stop.clone(), labjack.state());
-            let tdacs = (usize::from(hw.labjack.turn_tdac), usize::from(hw.labjack.speed_tdac));
+            let tdacs = (
+                usize::from(hw.labjack.turn_tdac),
+                usize::from(hw.labjack.speed_tdac),
+            );
             let centre_ain = usize::from(hw.labjack.centre_tap_ain);
             std::thread::Builder::new()
                 .name("emulated-t7-failsafe".into())
@@ -240,7 +243,10 @@ impl Rig {
 impl Drop for Rig {
     fn drop(&mut self) {
         self.stop.store(true, Ordering::Relaxed);
-        for t in [self.thread.take(), self.failsafe.take()].into_iter().flatten() {
+        for t in [self.thread.take(), self.failsafe.take()]
+            .into_iter()
+            .flatten()
+        {
             let _ = t.join();
         }
     }
@@ -380,15 +386,15 @@ impl Wiring {
             for (ch, v) in self.ir_ain.iter().zip(&ir) {
                 s.ain_v[*ch] = *v;
             }
-            for k in 0..2 {
-                s.quadrature[self.wheel_dio[k]] = (wheels[k] * self.wheel_cpr[k]).round() as i32;
+            for ((dio, angle), cpr) in self.wheel_dio.iter().zip(wheels).zip(self.wheel_cpr) {
+                s.quadrature[*dio] = (angle * cpr).round() as i32;
             }
         }
         let q = world.arm_q();
         let opening = world.gripper_opening_m();
         let mut g = galil.lock().unwrap_or_else(|e| e.into_inner());
-        for i in 0..ARM_DOF {
-            g.position_counts[i] = ((q[i] - self.q0[i]) * self.arm_cpr[i]).round() as i64;
+        for (i, counts) in g.position_counts.iter_mut().take(ARM_DOF).enumerate() {
+            *counts = ((q[i] - self.q0[i]) * self.arm_cpr[i]).round() as i64;
         }
         g.position_counts[7] =
             ((opening - self.gripper_at_zero_m) * self.gripper_cpm).round() as i64;
