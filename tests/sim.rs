@@ -272,3 +272,39 @@ fn camera_noise_follows_the_scenario_and_its_seed() {
     // E|N(0, s)| = s sqrt(2 / pi): 0.05 * 255 * 0.80 = 10.2 (less where clipped at 0 or 255).
     assert!(mad > 6.0 && mad < 11.0, "mean absolute noise {mad}");
 }
+
+#[test]
+fn the_arm_swung_into_the_user_is_reported_as_a_contact_with_the_user() {
+    let s = scene("");
+    let mut b = backend(&s);
+    assert!(
+        b.world().arm_user_contacts().is_empty(),
+        "clear at the start"
+    );
+    // Tool straight toward the user's torso (-y in base_link), arm alone.
+    let mut hit = None;
+    for k in 0..400 {
+        let q = b.read().unwrap().arm_q_rad;
+        let twist = Twist::from([0.0, -0.15, -0.05, 0.0, 0.0, 0.0]);
+        let sol = solve_wln(
+            b.model(),
+            &q,
+            &twist,
+            &UserWeights::arm_only(),
+            &SrParams::default(),
+        );
+        let mut c = Command::stop();
+        c.arm_rates_rad_s = std::array::from_fn(|i| sol.rates[i]);
+        b.write(&c).unwrap();
+        if let Some(h) = b.world().arm_user_contacts().into_iter().next() {
+            hit = Some((k, h));
+            break;
+        }
+    }
+    let (_, (link, user)) = hit.expect("the arm reached the user within 20 s");
+    assert_eq!(user, "user_link");
+    assert!(
+        link.starts_with("arm_link_") || link.starts_with("gripper_"),
+        "{link}"
+    );
+}

@@ -350,6 +350,7 @@ pub fn drive_observed<P: TrialPlant>(
                 .robot_contacts()
                 .into_iter()
                 .find(|(link, what)| !(what == &goal.id && GRIPPER_LINKS.contains(&link.as_str())))
+                .or_else(|| world.arm_user_contacts().into_iter().next())
         }) {
             failure = Some((
                 FailureCause::Collision,

@@ -531,6 +531,39 @@ impl SimWorld {
         out
     }
 
+    /// Overlaps of the arm and gripper with the user's body volumes, as (robot link, user
+    /// link), sorted. The multibody's self-contacts are off, so the narrow phase never reports
+    /// these; they are found by shape intersection tests of the current poses.
+    pub fn arm_user_contacts(&self) -> Vec<(String, String)> {
+        let moving = |l: &str| l.starts_with("arm_link_") || l.starts_with("gripper_");
+        let user: Vec<_> = self
+            .robot_colliders
+            .iter()
+            .filter(|(_, l)| l.starts_with("user_"))
+            .filter_map(|(h, l)| self.physics.colliders.get(*h).map(|c| (c, l)))
+            .collect();
+        let mut out = Vec::new();
+        for (h, link) in &self.robot_colliders {
+            let Some(a) = self.physics.colliders.get(*h).filter(|_| moving(link)) else {
+                continue;
+            };
+            for (b, user_link) in &user {
+                let hit = rapier3d::parry::query::intersection_test(
+                    a.position(),
+                    a.shape(),
+                    b.position(),
+                    b.shape(),
+                );
+                if hit.is_ok_and(|i| i.intersecting) {
+                    out.push((link.clone(), (*user_link).clone()));
+                }
+            }
+        }
+        out.sort();
+        out.dedup();
+        out
+    }
+
     fn body_pose(&self, h: RigidBodyHandle) -> Isometry3<f64> {
         self.physics
             .bodies
