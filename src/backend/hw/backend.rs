@@ -88,6 +88,37 @@ pub struct HardwareBackend {
     /// The first fault; while set, nothing moves.
     fault: Option<BackendError>,
     heartbeat: u32,
+    timing: LoopTiming,
+}
+
+/// How well the control loop kept its period on this backend (wall clock).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct LoopTiming {
+    /// Commands written.
+    pub cycles: u64,
+    /// Longest time between two writes (s).
+    pub max_gap_s: f64,
+    /// Sum of the times between writes (s), for the mean.
+    pub total_gap_s: f64,
+    /// When the latest command was written.
+    last: Option<Instant>,
+}
+
+impl LoopTiming {
+    fn record(&mut self, now: Instant) {
+        if let Some(last) = self.last {
+            let gap = (now - last).as_secs_f64();
+            self.max_gap_s = self.max_gap_s.max(gap);
+            self.total_gap_s += gap;
+        }
+        self.cycles += 1;
+        self.last = Some(now);
+    }
+
+    /// Mean time between writes (s).
+    pub fn mean_gap_s(&self) -> f64 {
+        self.total_gap_s / (self.cycles.saturating_sub(1).max(1)) as f64
+    }
 }
 
 fn lock(devices: &Mutex<Devices>) -> MutexGuard<'_, Devices> {
@@ -164,6 +195,7 @@ impl HardwareBackend {
             centre_v: centre,
             fault: None,
             heartbeat: 0,
+            timing: LoopTiming::default(),
         })
     }
 
@@ -188,6 +220,11 @@ impl HardwareBackend {
         tracing::error!("hardware stopped: {error}");
         self.fault.get_or_insert(error.clone());
         error
+    }
+
+    /// The loop's timing so far.
+    pub fn timing(&self) -> LoopTiming {
+        self.timing
     }
 
     /// The fault that stopped the robot, if any.
@@ -407,11 +444,13 @@ impl Backend for HardwareBackend {
         self.check_watchdog()?;
         match self.write_devices(command) {
             Ok(()) => {
+                let now = Instant::now();
                 *self
                     .watch
                     .last_write
                     .lock()
-                    .unwrap_or_else(|e| e.into_inner()) = Some(Instant::now());
+                    .unwrap_or_else(|e| e.into_inner()) = Some(now);
+                self.timing.record(now);
                 Ok(())
             }
             Err(e) => Err(self.fail(e)),
@@ -422,6 +461,13 @@ impl Backend for HardwareBackend {
 impl Drop for HardwareBackend {
     /// Stops the chair and every axis, then turns the arm's motors off.
     fn drop(&mut self) {
+        let t = self.timing;
+        tracing::info!(
+            cycles = t.cycles,
+            mean_ms = t.mean_gap_s() * 1e3,
+            max_ms = t.max_gap_s * 1e3,
+            "hardware loop timing"
+        );
         self.watch.stop.store(true, Ordering::Relaxed);
         if let Some(t) = self.watchdog.take() {
             let _ = t.join();

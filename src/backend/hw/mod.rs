@@ -12,5 +12,5 @@ pub mod labjack;
 pub mod t7_map;
 pub mod webcam;
 
-pub use backend::HardwareBackend;
+pub use backend::{HardwareBackend, LoopTiming};
 pub use config::{HwConfig, HwConfigError};
