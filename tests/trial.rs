@@ -6,6 +6,10 @@ use wmra::backend::sim::scene::Scenario;
 use wmra::backend::sim::CameraConfig;
 use wmra::model::RobotModel;
 use wmra::trial::batch::{run_batch, BatchSpec};
+use wmra::trial::plots::{
+    register_font_file, PlotError, PLOT_WIDTH_PX, VELOCITIES_HEIGHT_PX, WEIGHTS_HEIGHT_PX,
+};
+use wmra::trial::report::write_trial;
 use wmra::trial::runner::{run_trial, TrialOptions};
 
 fn scene(name: &str) -> (Scenario, std::path::PathBuf) {
@@ -39,6 +43,40 @@ fn a_trial_on_the_default_scene_succeeds_and_the_same_seed_gives_the_same_report
     assert!(!a.weights.is_empty() && !a.velocities.is_empty());
     let b = run_trial(&m, &s, &dir, &options(s.seed, &m)).unwrap();
     assert_eq!(a.report, b.report);
+
+    let out = std::env::temp_dir().join(format!("wmra-trial-plots-{}", std::process::id()));
+    let plot_errors = write_trial(&out, &a.report, &a.weights, &a.velocities, &a.frames).unwrap();
+    assert!(plot_errors.is_empty(), "{plot_errors:?}");
+    for (file, height) in [
+        ("weights.png", WEIGHTS_HEIGHT_PX),
+        ("velocities.png", VELOCITIES_HEIGHT_PX),
+    ] {
+        let png = image::open(out.join(file)).unwrap().to_rgb8();
+        assert_eq!(png.dimensions(), (PLOT_WIDTH_PX, height), "{file}");
+        // The plot area (inside the axis labels and the captions) holds drawn lines: count the
+        // pixels that are neither white background nor grey mesh.
+        let coloured = png
+            .enumerate_pixels()
+            .filter(|(x, y, _)| *x > 90 && *x < PLOT_WIDTH_PX - 20 && *y > 50 && *y < height - 50)
+            .filter(|(_, _, p)| {
+                let [r, g, b] = p.0;
+                r.max(g).max(b) - r.min(g).min(b) > 60
+            })
+            .count();
+        assert!(coloured > 2000, "{file}: only {coloured} coloured pixels");
+    }
+    std::fs::remove_dir_all(&out).unwrap();
+}
+
+#[test]
+fn a_missing_plot_font_is_an_error_naming_its_path() {
+    let path = Path::new("/nonexistent/wmra/NoSuchFont.ttf");
+    let e = register_font_file(path).unwrap_err();
+    assert!(matches!(e, PlotError::FontMissing { .. }), "{e:?}");
+    assert!(
+        e.to_string().contains("/nonexistent/wmra/NoSuchFont.ttf"),
+        "{e}"
+    );
 }
 
 #[test]

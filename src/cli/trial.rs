@@ -8,6 +8,7 @@ use crate::backend::sim::CameraConfig;
 use crate::control::distance::DistanceMode;
 use crate::model::RobotModel;
 use crate::trial::batch::{run_batch, BatchSpec};
+use crate::trial::plots::PlotError;
 use crate::trial::report::{summarize, table, write_trial};
 use crate::trial::runner::{run_trial, TrialOptions};
 
@@ -45,6 +46,13 @@ fn trial_options(model: &RobotModel, seed: u64, distance: &str) -> Result<TrialO
     Ok(opts)
 }
 
+/// Prints each plot that was not written as a warning (the trial's data files were).
+fn warn_plots(errors: &[PlotError]) {
+    for e in errors {
+        eprintln!("warning: plot not written: {e}");
+    }
+}
+
 /// Runs the trial and prints its outcome.
 pub fn run(model: RobotModel, args: &TrialArgs) -> Result<(), CliError> {
     let scenario = Scenario::load(&args.scene)?;
@@ -54,7 +62,7 @@ pub fn run(model: RobotModel, args: &TrialArgs) -> Result<(), CliError> {
         flag: "--scene".into(),
         problem: e.to_string(),
     })?;
-    write_trial(
+    let plot_errors = write_trial(
         &args.out,
         &outcome.report,
         &outcome.weights,
@@ -65,6 +73,7 @@ pub fn run(model: RobotModel, args: &TrialArgs) -> Result<(), CliError> {
         flag: "--out".into(),
         problem: format!("{}: {e}", args.out.display()),
     })?;
+    warn_plots(&plot_errors);
     let r = &outcome.report;
     println!(
         "{}: seed {} {} in {:.1} s simulated (task time {}), {} selection(s)",
@@ -152,12 +161,12 @@ pub fn run_batch_cli(model: RobotModel, args: &TrialsArgs) -> Result<(), CliErro
             problem: e.to_string(),
         })?;
         let dir = args.out.join(format!("trial_{i:03}"));
-        write_trial(&dir, &o.report, &o.weights, &o.velocities, &o.frames).map_err(|e| {
-            CliError::Usage {
+        let plot_errors = write_trial(&dir, &o.report, &o.weights, &o.velocities, &o.frames)
+            .map_err(|e| CliError::Usage {
                 flag: "--out".into(),
                 problem: format!("{}: {e}", dir.display()),
-            }
-        })?;
+            })?;
+        warn_plots(&plot_errors);
         reports.push(o.report);
     }
     let summary = summarize(&scenario.name, &reports);

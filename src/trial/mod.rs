@@ -3,5 +3,6 @@
 pub mod batch;
 pub mod grasp_plan;
 pub mod operator;
+pub mod plots;
 pub mod report;
 pub mod runner;

@@ -1,11 +1,12 @@
-//! Trial reports: per trial `report.json`, the thesis's `weights.csv` and `velocities.csv`;
-//! per batch `summary.json` and a one-screen table beside the thesis's physical result.
+//! Trial reports: per trial `report.json`, the thesis's `weights.csv` and `velocities.csv`
+//! with their plots (`weights.png`, `velocities.png`); per batch `summary.json` and a one-screen table beside the thesis's physical result.
 
 use std::io::Write;
 use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
+use super::plots::{plot_velocities, plot_weights, PlotError};
 use crate::backend::CameraFrame;
 
 /// Why a trial failed.
@@ -84,14 +85,16 @@ pub struct VelocityRow {
     pub twist: [f64; 6],
 }
 
-/// Writes `report.json`, `weights.csv`, `velocities.csv` and the frames (`<name>.png`) into `dir`.
+/// Writes `report.json`, `weights.csv`, `velocities.csv`, the frames (`<name>.png`) and the
+/// plots `weights.png` and `velocities.png` into `dir`. A plot that cannot be drawn (no font,
+/// say) does not fail the write: its error comes back in the list, to be shown as a warning.
 pub fn write_trial(
     dir: &Path,
     report: &TrialReport,
     weights: &[WeightsRow],
     velocities: &[VelocityRow],
     frames: &[(String, CameraFrame)],
-) -> std::io::Result<()> {
+) -> std::io::Result<Vec<PlotError>> {
     std::fs::create_dir_all(dir)?;
     for (name, f) in frames {
         image::save_buffer(
@@ -122,7 +125,11 @@ pub fn write_trial(
             r.t_s, t[0], t[1], t[2], t[3], t[4], t[5]
         )?;
     }
-    Ok(())
+    let plots = [
+        plot_weights(&dir.join("weights.png"), weights),
+        plot_velocities(&dir.join("velocities.png"), velocities),
+    ];
+    Ok(plots.into_iter().filter_map(Result::err).collect())
 }
 
 /// Batch statistics, as the thesis reported its 30 physical trials.
