@@ -4,8 +4,10 @@ use nalgebra::{Isometry3, Translation3, Vector3};
 use wmra::control::approach::{approach_step, ApproachInput, ApproachParams};
 use wmra::control::cartesian::{move_tool_toward, CartesianGains};
 use wmra::control::distance::{distance_from_size, fuse};
+use wmra::control::obstacle_map::{MapParams, ObstacleMap};
+use wmra::control::odometry::{Odometry, Pose2};
 use wmra::control::potential_field::{
-    steer, zone_heading, zone_repulsions, FieldParams, RangeReading, Steering, ZONES,
+    free_distance, steer, zone_field, FieldParams, Side, Steering,
 };
 use wmra::control::weights::{arm_weight, chair_rotation_weight, chair_translation_weight};
 use wmra::kinematics::{system_jacobian, tool_pose, SystemRates};
@@ -29,62 +31,121 @@ fn approach_weights_favour_the_chair_far_away_and_the_arm_near() {
     );
 }
 
-fn readings(front_left: Option<f64>, front_right: Option<f64>) -> Vec<RangeReading> {
-    let r = |deg: f64, d| RangeReading {
-        heading_rad: deg.to_radians(),
-        distance_m: d,
-    };
-    vec![
-        r(60.0, None),
-        r(15.0, front_left),
-        r(-15.0, front_right),
-        r(-60.0, None),
-    ]
+/// The zone field and steering for a goal at `goal` (rad) with `points` mapped (base_link, m).
+fn steer_among(points: &[[f64; 2]], goal: f64, commit: Option<Side>) -> Steering {
+    let p = FieldParams::default();
+    let field = zone_field(points, goal, &p);
+    steer(&field, 600.0, 320.0, 1.0, commit, &p)
 }
 
 #[test]
 fn with_nothing_near_the_field_heads_for_the_goal() {
     let p = FieldParams::default();
-    let rep = zone_repulsions(&readings(None, None), &p);
-    assert!(rep.iter().all(|r| *r == 0.0));
-    match steer(0.1, &rep, 600.0, 320.0, 1.0, &p) {
+    let field = zone_field(&[], 0.1, &p);
+    assert!(field.repulsion.iter().all(|r| *r == 0.0));
+    match steer_among(&[], 0.1, None) {
         Steering::Heading {
             heading_rad,
             clearance,
+            side,
         } => {
             assert_eq!(heading_rad, 0.1);
             assert_eq!(clearance, 1.0);
+            assert_eq!(side, None);
         }
         Steering::Blocked => panic!("nothing is near"),
     }
 }
 
 #[test]
-fn an_obstacle_ahead_left_steers_the_chair_right() {
-    let p = FieldParams::default();
-    let rep = zone_repulsions(&readings(Some(0.3), None), &p);
-    match steer(0.05, &rep, 600.0, 320.0, 1.0, &p) {
-        Steering::Heading { heading_rad, .. } => {
+fn an_obstacle_ahead_left_steers_the_chair_right_and_it_keeps_to_that_side() {
+    // A box face 0.3 m ahead of the footrest, from the centre line to 0.5 m left.
+    let face: Vec<[f64; 2]> = (0..=10).map(|i| [0.95, 0.05 * f64::from(i)]).collect();
+    let side = match steer_among(&face, 0.05, None) {
+        Steering::Heading {
+            heading_rad, side, ..
+        } => {
             assert!(
-                heading_rad < 0.0,
+                heading_rad < -0.3,
                 "should turn right, heading {heading_rad}"
             );
+            side
         }
         Steering::Blocked => panic!("the right is free"),
+    };
+    assert_eq!(side, Some(Side::Right));
+    // An obstacle straight ahead, symmetric: committed to the left it goes left.
+    let wall: Vec<[f64; 2]> = (-10..=10).map(|i| [0.95, 0.05 * f64::from(i)]).collect();
+    match steer_among(&wall, 0.0, Some(Side::Left)) {
+        Steering::Heading { heading_rad, .. } => assert!(heading_rad > 0.3, "{heading_rad}"),
+        Steering::Blocked => panic!("the sides are free"),
     }
 }
 
 #[test]
-fn every_zone_blocked_stops_for_teleoperation() {
+fn free_distance_follows_the_turned_footprint() {
     let p = FieldParams::default();
-    let all: Vec<RangeReading> = (0..ZONES)
-        .map(|i| RangeReading {
-            heading_rad: zone_heading(i),
-            distance_m: Some(0.12),
+    let f = p.footprint;
+    // Straight ahead 1 m beyond the front: 1 m free; beside the chair, not in the way ahead.
+    let ahead = [f.front_m + 1.0, 0.0];
+    assert!((free_distance(&[ahead], 0.0, &p).unwrap() - 1.0).abs() < 1e-9);
+    let beside = [0.2, f.left_m + p.margin_m + 0.05];
+    assert_eq!(free_distance(&[beside], 0.0, &p), None);
+    // Turning left onto 90 deg would sweep the chair's front into it.
+    assert_eq!(free_distance(&[beside], 1.5, &p), Some(0.0));
+}
+
+#[test]
+fn every_zone_blocked_stops_for_teleoperation() {
+    // A ring 0.15 m outside the footprint's front corners: every heading is blocked.
+    let ring: Vec<[f64; 2]> = (0..72)
+        .map(|i| {
+            let a = f64::from(i) * 5f64.to_radians();
+            [0.75 * a.cos(), 0.75 * a.sin()]
         })
         .collect();
-    let rep = zone_repulsions(&all, &p);
-    assert_eq!(steer(0.0, &rep, 600.0, 320.0, 1.0, &p), Steering::Blocked);
+    assert_eq!(steer_among(&ring, 0.0, None), Steering::Blocked);
+}
+
+#[test]
+fn odometry_integrates_the_wheel_encoders() {
+    let m = RobotModel::load_default().unwrap();
+    let g = &m.chair;
+    let mut odo = Odometry::default();
+    odo.update(g, [0.0, 0.0]);
+    // 1 m straight on: both wheels turn 1 / r rad.
+    let turn = 1.0 / g.wheel_radius_m;
+    let p = odo.update(g, [turn, turn]);
+    assert!((p.x_m - 1.0).abs() < 1e-9 && p.y_m.abs() < 1e-9 && p.yaw_rad.abs() < 1e-9);
+    // A quarter turn in place to the left: the right wheel forward, the left back.
+    let arc = std::f64::consts::FRAC_PI_4 * g.track_m / g.wheel_radius_m;
+    let p = odo.update(g, [turn - arc, turn + arc]);
+    assert!(
+        (p.yaw_rad - std::f64::consts::FRAC_PI_2).abs() < 1e-9,
+        "{p:?}"
+    );
+    assert!((p.x_m - 1.0).abs() < 1e-9, "{p:?}");
+}
+
+#[test]
+fn the_obstacle_map_keeps_a_point_in_place_as_the_chair_moves_and_forgets_it_later() {
+    let mut map = ObstacleMap::new(MapParams::default());
+    let start = Pose2::default();
+    // A sensor at (0.6, 0) looking straight ahead sees something 0.3 m away.
+    map.add(0.0, &start, [0.6, 0.0], 0.0, 0.3);
+    let moved = Pose2 {
+        x_m: 0.5,
+        y_m: 0.0,
+        yaw_rad: std::f64::consts::FRAC_PI_2,
+    };
+    let p = map.points_in_chair(1.0, &moved);
+    assert_eq!(p.len(), 1);
+    // 0.4 m ahead of the chair's new position in the old frame, i.e. on its right now.
+    assert!(
+        (p[0][0]).abs() < 1e-9 && (p[0][1] + 0.4).abs() < 1e-9,
+        "{p:?}"
+    );
+    assert!(map.points_in_chair(1000.0, &moved).is_empty());
 }
 
 #[test]
@@ -105,7 +166,6 @@ fn far_away_the_chair_does_the_driving_and_near_the_arm_does_more() {
     let m = RobotModel::load_default().unwrap();
     let q = START_Q_DEG.map(f64::to_radians);
     let k = m.sensors.camera("camera_optical").unwrap().intrinsics;
-    let platform = readings(None, None);
     let run = |z: f64| {
         let input = ApproachInput {
             q: &q,
@@ -113,7 +173,8 @@ fn far_away_the_chair_does_the_driving_and_near_the_arm_does_more() {
             intrinsics: &k,
             distance_m: z,
             initial_distance_m: 2.7,
-            platform: &platform,
+            obstacles_m: &[],
+            commit: None,
         };
         approach_step(&m, &input, &ApproachParams::default()).unwrap()
     };

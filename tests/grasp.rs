@@ -90,6 +90,7 @@ fn ibvs_from_a_perturbed_pose_converges_closes_and_lifts() {
     let config = TaskConfig {
         goal: goal_image,
         goal_width_m: plan.width_m,
+        goal_height_m: goal.height_m(),
         grasp_depth_m: plan.face_depth_m,
         delivery_in_chair_m: Vector3::new(0.75, 0.0, 0.75),
         distance_mode: DistanceMode::Fused,

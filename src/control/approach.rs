@@ -4,11 +4,15 @@
 
 use nalgebra::{Isometry3, Matrix3, Rotation3, UnitQuaternion, Vector2, Vector3};
 
-use super::potential_field::{steer, zone_repulsions, FieldParams, RangeReading, Steering};
+use super::potential_field::{
+    clearance, free_distance, steer, zone_field, FieldParams, Side, Steering, ZoneField,
+};
 use super::weights::{
     arm_weight, chair_rotation_weight, chair_translation_weight, image_error_x, ApproachGains,
 };
-use crate::kinematics::{chair_columns, solve_wln, tool_pose, SrParams, Twist, UserWeights};
+use crate::kinematics::{
+    arm_frames, chair_columns, solve_wln, tool_pose, SrParams, Twist, UserWeights,
+};
 use crate::model::{CameraIntrinsics, RobotModel, ARM_DOF};
 
 /// Half-height fraction around the image centre within which the goal's row is left alone.
@@ -69,8 +73,10 @@ pub struct ApproachInput<'a> {
     pub distance_m: f64,
     /// The distance when the approach began (m): z_i of eq. 3.1.
     pub initial_distance_m: f64,
-    /// Platform IR readings (headings in base_link).
-    pub platform: &'a [RangeReading],
+    /// Obstacle points the platform IR sensors have mapped, in base_link (m).
+    pub obstacles_m: &'a [[f64; 2]],
+    /// The side of the goal an obstacle is being passed on, from the previous cycle.
+    pub commit: Option<Side>,
 }
 
 /// The approach's decision for one cycle, with what the thesis logged.
@@ -84,6 +90,10 @@ pub struct ApproachOutput {
     pub twist: Twist,
     /// The potential field's decision.
     pub steering: Steering,
+    /// The goal's bearing in base_link (rad), from the tracked centroid.
+    pub goal_heading_rad: f64,
+    /// The zones' headings and repulsions this cycle.
+    pub field: ZoneField,
 }
 
 /// Pose of the camera's optical frame in the `tool` frame, when the camera rides on the last arm
@@ -113,6 +123,45 @@ fn wrap_angle(a: f64) -> f64 {
     a - two_pi * ((a + std::f64::consts::PI) / two_pi).floor()
 }
 
+/// While the potential field steers the chair away from the goal, the chair is driven as
+/// chosen, `v` (m/s) and `omega` (rad/s), and the arm alone keeps the camera on the goal: it
+/// swings the tool about the vertical through the shoulder (joint 3's axis, as a yaw of the
+/// whole arm: turning the tool about its own point would run the wrist into its limits) by the
+/// task twist's turn less the chair's (the chair's turn carries the arm base with it), and does
+/// the vertical centring and levelling. Left to the weighted solution,
+/// a cheap chair rotation (eq. 3.5 frees w_phi) would take the camera's turn and the chair
+/// would turn back toward the obstacle. Returns the 9 rates.
+fn avoidance_rates(
+    model: &RobotModel,
+    q: &[f64; ARM_DOF],
+    task: &Twist,
+    v: f64,
+    omega: f64,
+) -> [f64; 9] {
+    let frames = arm_frames(&model.arm, q);
+    let arm_turn = task[5] - omega;
+    let r = frames.tool.translation.vector - frames.links[2].translation.vector;
+    let arm_twist = Twist::new(
+        -arm_turn * r.y,
+        arm_turn * r.x,
+        task[2],
+        task[3],
+        task[4],
+        arm_turn,
+    );
+    let sol = solve_wln(
+        model,
+        q,
+        &arm_twist,
+        &UserWeights::arm_only(),
+        &SrParams::default(),
+    );
+    let mut rates: [f64; 9] = std::array::from_fn(|i| sol.rates[i]);
+    rates[7] = v;
+    rates[8] = omega;
+    rates
+}
+
 /// One approach cycle; `None` if the model has no eye-in-hand camera on the last arm link.
 pub fn approach_step(
     model: &RobotModel,
@@ -124,28 +173,45 @@ pub fn approach_step(
     let k = input.intrinsics;
     let [u, v] = input.centroid_px;
     let ray = cam.rotation * Vector3::new((u - k.cx_px) / k.fx_px, (v - k.cy_px) / k.fy_px, 1.0);
-    let goal_heading = ray.y.atan2(ray.x);
+    // The camera's line of sight to the goal, and the goal's bearing from the chair itself:
+    // the camera rides a metre ahead of and beside the chair's origin, and seen from the
+    // chair the goal lies at a different angle than seen from the camera (steering on the
+    // camera's angle would take the chair wide of the goal, and around an obstacle the wrong way).
+    let sight_heading = ray.y.atan2(ray.x);
+    let goal_in_chair = model.arm_base_in_chair.translation.vector
+        + cam.translation.vector
+        + ray * input.distance_m.max(p.grasp_distance_m);
+    let goal_heading = goal_in_chair.y.atan2(goal_in_chair.x);
     let axis = cam.rotation * Vector3::z();
     let camera_heading = axis.y.atan2(axis.x);
     let e_x_max = f64::from(k.width_px) / 2.0;
-    let repulsions = zone_repulsions(input.platform, &p.field);
+    let field = zone_field(input.obstacles_m, goal_heading, &p.field);
     let steering = steer(
-        goal_heading,
-        &repulsions,
+        &field,
         k.fx_px,
         e_x_max,
         p.gains.lambda_phi,
+        input.commit,
         &p.field,
     );
-    let (heading, clearance) = match steering {
+    let (heading, chosen_clearance) = match steering {
         Steering::Heading {
             heading_rad,
             clearance,
+            ..
         } => (heading_rad, clearance),
         Steering::Blocked => (0.0, 0.0),
     };
+    // Heading for the goal, the chair follows the camera's line of sight (the arm then reaches
+    // the last of the way); around an obstacle it takes the zone's heading.
+    let toward_goal = heading == goal_heading;
+    let heading = if toward_goal { sight_heading } else { heading };
+    // The chair moves along its own x while it turns onto the chosen heading: it also slows
+    // for what is ahead of it now.
+    let ahead = clearance(free_distance(input.obstacles_m, 0.0, &p.field), &p.field);
     let z = input.distance_m;
-    let speed = (p.k_distance * (z - p.grasp_distance_m)).clamp(0.0, p.max_speed_m_s) * clearance;
+    let speed = (p.k_distance * (z - p.grasp_distance_m)).clamp(0.0, p.max_speed_m_s)
+        * chosen_clearance.min(ahead);
     // Vertical centring only keeps the goal in view (a dead band of +/- VERTICAL_DEAD_BAND of
     // the half height): centring it exactly would lower the paddles 8.5 cm below the camera's
     // line of sight, into the goal's support. The grasp's IBVS sets the final height.
@@ -164,7 +230,7 @@ pub fn approach_step(
     } else {
         (
             (p.k_heading * wrap_angle(heading)).clamp(-p.max_turn_rad_s, p.max_turn_rad_s),
-            p.k_heading * wrap_angle(goal_heading - camera_heading),
+            p.k_heading * wrap_angle(sight_heading - camera_heading),
         )
     };
     // The task twist is what driving at `speed` while turning at `chair_turn` would give the
@@ -182,7 +248,7 @@ pub fn approach_step(
     twist[4] = level.y;
     twist[5] = camera_turn;
     // The image error the chosen heading leaves (eq. 3.2), for w_phi (eq. 3.3 / 3.5).
-    let e_x = if heading == goal_heading {
+    let e_x = if toward_goal {
         image_error_x(u, k.cx_px)
     } else {
         wrap_angle(heading - camera_heading) * k.fx_px
@@ -190,21 +256,28 @@ pub fn approach_step(
     let w_x = chair_translation_weight(input.initial_distance_m, z, p.gains.lambda_x);
     let w_phi = chair_rotation_weight(e_x_max, e_x, p.gains.lambda_phi);
     let mut w_arm = arm_weight(z, p.gains.lambda_arm);
-    if heading != goal_heading {
-        // Steering around an obstacle: the arm is freed so it can keep the camera on the goal
-        // while the chair heads elsewhere (otherwise the track is lost, thesis 3.4).
+    if !toward_goal {
+        // Steering around an obstacle: the arm alone keeps the camera on the goal while the
+        // chair heads elsewhere (otherwise the track is lost, thesis 3.4).
         w_arm = w_arm.min(AVOIDANCE_ARM_WEIGHT);
     }
-    let user = UserWeights {
-        arm: [w_arm; ARM_DOF],
-        chair_linear: w_x,
-        chair_angular: w_phi,
+    let rates: [f64; 9] = if toward_goal {
+        let user = UserWeights {
+            arm: [w_arm; ARM_DOF],
+            chair_linear: w_x,
+            chair_angular: w_phi,
+        };
+        let sol = solve_wln(model, input.q, &twist, &user, &SrParams::default());
+        std::array::from_fn(|i| sol.rates[i])
+    } else {
+        avoidance_rates(model, input.q, &twist, speed * heading.cos(), chair_turn)
     };
-    let sol = solve_wln(model, input.q, &twist, &user, &SrParams::default());
     Some(ApproachOutput {
-        rates: std::array::from_fn(|i| sol.rates[i]),
+        rates,
         weights: [w_x, w_phi, w_arm],
         twist,
         steering,
+        goal_heading_rad: goal_heading,
+        field,
     })
 }

@@ -88,3 +88,38 @@ pub fn fuse(ir_m: Option<f64>, visual_m: Option<f64>) -> Option<f64> {
 pub fn distance_from_size(fx_px: f64, width_m: f64, width_px: f64) -> Option<f64> {
     (width_px > 1.0 && width_m > 0.0).then(|| fx_px * width_m / width_px)
 }
+
+/// CamShift ellipse axis per apparent extent of a uniformly coloured face (4 standard
+/// deviations of a uniform distribution: 4 / sqrt(12)).
+pub const ELLIPSE_PER_EXTENT: f64 = 1.1547;
+/// The ellipse must end this far inside the frame's top and bottom for its height to count (px).
+const EDGE_PX: f64 = 2.0;
+
+/// The apparent-size cue of an upright object `width_m` wide and `height_m` tall (m) seen by a
+/// level camera with focal lengths `fx_px`, `fy_px`, from its CamShift ellipse (`axes_px`, the
+/// two full axes) centred on image row `centre_v_px` of a frame `frame_height_px` high. Seen
+/// obliquely the object shows a side face too and looks wider, so the width alone reads too
+/// near; its height does not change with the viewing direction. Both are pinhole distances
+/// (`distance_from_size`), and the farther is taken, the height only while the ellipse lies
+/// inside the frame (near the goal its top and bottom leave the view). `None` without a cue.
+pub fn distance_from_ellipse(
+    fx_px: f64,
+    fy_px: f64,
+    width_m: f64,
+    height_m: f64,
+    axes_px: [f64; 2],
+    centre_v_px: f64,
+    frame_height_px: f64,
+) -> Option<f64> {
+    let (minor, major) = (axes_px[0].min(axes_px[1]), axes_px[0].max(axes_px[1]));
+    let by_width = distance_from_size(fx_px, width_m, minor / ELLIPSE_PER_EXTENT);
+    let inside = centre_v_px - major / 2.0 > EDGE_PX
+        && centre_v_px + major / 2.0 < frame_height_px - EDGE_PX;
+    let by_height = inside
+        .then(|| distance_from_size(fy_px, height_m, major / ELLIPSE_PER_EXTENT))
+        .flatten();
+    match (by_width, by_height) {
+        (Some(w), Some(h)) => Some(w.max(h)),
+        (w, h) => w.or(h),
+    }
+}

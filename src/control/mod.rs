@@ -5,6 +5,8 @@
 pub mod approach;
 pub mod cartesian;
 pub mod distance;
+pub mod obstacle_map;
+pub mod odometry;
 pub mod operator;
 pub mod potential_field;
 pub mod task;

@@ -1,8 +1,11 @@
 //! Potential-field obstacle avoidance from the platform IR sensors (thesis 3.3-3.4).
 //!
-//! The forward half-plane is split into eight zones; each takes the repulsion of the platform
-//! sensor whose beam is nearest to it. Fused with the visual attraction by eq. 3.5, the zone with
-//! the greatest weight gives the heading.
+//! The forward half-plane is split into eight zones. A zone's repulsion comes from the
+//! obstacle points the platform sensors have mapped (see `obstacle_map`): how far the chair
+//! could drive along the zone's heading, turned onto it, before its footprint reaches one.
+//! Fused with the visual attraction by eq. 3.5, the zone with the greatest weight gives the
+//! heading; once the chair has turned aside it keeps to that side of the goal until the way to
+//! the goal is clear (it commits instead of dithering between two gaps).
 
 use super::weights::zone_rotation_weight;
 
@@ -10,39 +13,75 @@ use super::weights::zone_rotation_weight;
 pub const ZONES: usize = 8;
 /// Half-width of the forward sector the zones cover (rad): +/- 90 deg.
 const SECTOR_HALF_RAD: f64 = std::f64::consts::FRAC_PI_2;
+/// A zone more than this from the goal's bearing is never chosen (rad, 80 deg): it would take
+/// the chair away from the goal, and the arm could not keep the camera on it.
+const MAX_DEVIATION_RAD: f64 = 1.4;
 
-/// Parameters of the repulsive field.
+/// The chair's outline in base_link (m): what must stay clear of obstacles at the platform
+/// sensors' height.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct FieldParams {
-    /// Distance below which an obstacle repels (m).
-    pub influence_m: f64,
-    /// Gain of the repulsion `k (1/d - 1/d0)` (m).
-    pub gain: f64,
-    /// Repulsion at or above which a zone counts as blocked.
-    pub blocked: f64,
+pub struct Footprint {
+    /// Foremost point (m, +x): the footrest and the front IR sensors.
+    pub front_m: f64,
+    /// Rearmost point (m, -x, given positive).
+    pub rear_m: f64,
+    /// Leftmost point (m, +y): the arm's shoulder sticks out beyond the chassis.
+    pub left_m: f64,
+    /// Rightmost point (m, -y, given positive): the right drive wheel.
+    pub right_m: f64,
 }
 
-impl Default for FieldParams {
-    /// Obstacles within 1 m repel; a zone is blocked by an obstacle at 0.2 m. The gain is set
-    /// against the attraction of eq. 3.3 (about 2.7 for the goal's zone, 1.4 for its neighbour),
-    /// so an obstacle about 0.7 m ahead (the Sharp sensor's range is 0.8 m) turns the chair into
-    /// the neighbouring zone: the arm reaches 0.3 m ahead of the platform sensors.
+impl Default for Footprint {
+    /// From `urdf/wmra.urdf`: footrest and IR sensors at x = 0.645 m, chassis to -0.45 m, drive
+    /// wheels at y = +/-0.28 m with their tyres, the arm's shoulder (links 1-3) out to y = 0.37 m.
     fn default() -> Self {
-        FieldParams {
-            influence_m: 1.0,
-            gain: 3.0,
-            blocked: 3.0 * (1.0 / 0.2 - 1.0),
+        Footprint {
+            front_m: 0.65,
+            rear_m: 0.45,
+            left_m: 0.37,
+            right_m: 0.32,
         }
     }
 }
 
-/// One platform sensor's reading: its beam heading in the chair frame and the distance it sees.
+/// Parameters of the repulsive field.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct RangeReading {
-    /// Beam heading in base_link, counter-clockwise from +x (rad).
-    pub heading_rad: f64,
-    /// Measured distance (m); `None` when nothing is in range.
-    pub distance_m: Option<f64>,
+pub struct FieldParams {
+    /// Free distance below which an obstacle repels (m).
+    pub influence_m: f64,
+    /// Gain of the repulsion `k (1/d - 1/d0)` (m).
+    pub gain: f64,
+    /// Free distance at or below which a zone counts as blocked (m).
+    pub stop_m: f64,
+    /// Clearance kept beside the footprint (m).
+    pub margin_m: f64,
+    /// The chair's outline.
+    pub footprint: Footprint,
+}
+
+impl Default for FieldParams {
+    /// Obstacles within 0.6 m of the chair's front along a heading repel it; a heading with
+    /// less than 0.1 m free is blocked. The gain is set against the attraction of eq. 3.3 (about
+    /// 2.7 for the goal's zone, 0.9 two zones away), so an obstacle 0.4 m ahead turns the chair
+    /// two zones aside, while one farther along a heading does not tip the choice between two
+    /// open zones (which would keep the chair turning). 6 cm of clearance beside the footprint
+    /// covers odometry drift and the sensor's noise.
+    fn default() -> Self {
+        FieldParams {
+            influence_m: 0.6,
+            gain: 3.0,
+            stop_m: 0.1,
+            margin_m: 0.06,
+            footprint: Footprint::default(),
+        }
+    }
+}
+
+impl FieldParams {
+    /// The repulsion at or above which a zone is blocked.
+    pub fn blocked(&self) -> f64 {
+        repulsion(Some(self.stop_m), self)
+    }
 }
 
 /// Centre heading of zone `i` in base_link (rad), zone 0 rightmost.
@@ -51,34 +90,81 @@ pub fn zone_heading(i: usize) -> f64 {
     -SECTOR_HALF_RAD + width * (i as f64 + 0.5)
 }
 
-/// Repulsion `k (1/d - 1/d0)` of one reading (0 beyond the influence distance).
-pub fn repulsion(distance_m: Option<f64>, p: &FieldParams) -> f64 {
-    match distance_m {
+/// The zone that contains `heading_rad` (base_link), clamped to the outermost zones.
+pub fn zone_of(heading_rad: f64) -> usize {
+    let width = 2.0 * SECTOR_HALF_RAD / ZONES as f64;
+    let i = ((heading_rad + SECTOR_HALF_RAD) / width).floor();
+    i.clamp(0.0, (ZONES - 1) as f64) as usize
+}
+
+/// Repulsion `k (1/d - 1/d0)` of a free distance (0 beyond the influence distance, or with
+/// nothing in the way).
+pub fn repulsion(free_m: Option<f64>, p: &FieldParams) -> f64 {
+    match free_m {
         Some(d) if d < p.influence_m => p.gain * (1.0 / d.max(0.01) - 1.0 / p.influence_m),
         _ => 0.0,
     }
 }
 
-/// Repulsion of every zone: each zone takes that of the sensor beam nearest its centre, and then
-/// the largest of its own and its two neighbours', because the chair (0.64 m wide) is wider
-/// than one zone's sector near it: heading along a zone beside an obstacle still hits it.
-pub fn zone_repulsions(readings: &[RangeReading], p: &FieldParams) -> [f64; ZONES] {
-    let own: [f64; ZONES] = std::array::from_fn(|i| {
-        let h = zone_heading(i);
-        readings
-            .iter()
-            .min_by(|a, b| {
-                let da = (a.heading_rad - h).abs();
-                let db = (b.heading_rad - h).abs();
-                da.total_cmp(&db)
-            })
-            .map_or(0.0, |r| repulsion(r.distance_m, p))
+/// How far the chair's front could advance along `heading_rad` (base_link) after turning in
+/// place onto it before `obstacles_m` (points in base_link, m) enter its footprint grown by the
+/// margin: `None` when nothing lies in that corridor, 0 when a point is already inside the
+/// turned footprint (turning would hit it).
+pub fn free_distance(obstacles_m: &[[f64; 2]], heading_rad: f64, p: &FieldParams) -> Option<f64> {
+    let f = &p.footprint;
+    let (s, c) = heading_rad.sin_cos();
+    obstacles_m
+        .iter()
+        .filter_map(|q| {
+            let along = c * q[0] + s * q[1];
+            let lateral = -s * q[0] + c * q[1];
+            let beside = lateral <= f.left_m + p.margin_m && lateral >= -f.right_m - p.margin_m;
+            (beside && along >= -f.rear_m).then(|| (along - f.front_m).max(0.0))
+        })
+        .reduce(f64::min)
+}
+
+/// Which side of the goal the chair passes an obstacle on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Side {
+    /// Headings to the left of (greater than) the goal's.
+    Left,
+    /// Headings to the right of (less than) the goal's.
+    Right,
+}
+
+/// The field of one control cycle: the heading each zone stands for and its repulsion.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ZoneField {
+    /// The heading of each zone (rad, base_link): its centre, or the goal's own heading for
+    /// the zone the goal lies in.
+    pub heading_rad: [f64; ZONES],
+    /// Free distance along each heading (m); `None` with nothing in the way.
+    pub free_m: [Option<f64>; ZONES],
+    /// Repulsion of each zone.
+    pub repulsion: [f64; ZONES],
+    /// The zone the goal lies in.
+    pub goal_zone: usize,
+}
+
+/// The zones' headings and repulsions for a goal at `goal_heading_rad` and the mapped
+/// `obstacles_m` (base_link, m).
+pub fn zone_field(obstacles_m: &[[f64; 2]], goal_heading_rad: f64, p: &FieldParams) -> ZoneField {
+    let goal_zone = zone_of(goal_heading_rad);
+    let heading_rad: [f64; ZONES] = std::array::from_fn(|i| {
+        if i == goal_zone {
+            goal_heading_rad
+        } else {
+            zone_heading(i)
+        }
     });
-    std::array::from_fn(|i| {
-        let lo = i.saturating_sub(1);
-        let hi = (i + 1).min(ZONES - 1);
-        own[lo..=hi].iter().copied().fold(0.0, f64::max)
-    })
+    let free_m = heading_rad.map(|h| free_distance(obstacles_m, h, p));
+    ZoneField {
+        heading_rad,
+        free_m,
+        repulsion: free_m.map(|d| repulsion(d, p)),
+        goal_zone,
+    }
 }
 
 /// The heading decision of one control cycle.
@@ -88,49 +174,76 @@ pub enum Steering {
     Heading {
         /// Chosen heading (rad).
         heading_rad: f64,
-        /// 1 with nothing near ahead, falling to 0 as the chosen zone's repulsion reaches `blocked`.
+        /// 1 with the chosen heading free for the influence distance, falling to 0 at `stop_m`.
         clearance: f64,
+        /// The side of the goal being kept to while avoiding; `None` when heading for the goal.
+        side: Option<Side>,
     },
     /// Every zone is blocked: stop and ask the operator to teleoperate.
     Blocked,
 }
 
-/// Thesis 3.4: fuses the visual attraction toward `goal_heading_rad` (the goal's bearing in
-/// base_link) with the zones' repulsion through eq. 3.5 and picks the zone with the greatest
-/// weight. `px_per_rad` converts a heading error to an image error and `e_x_max_px` is half the
-/// image width; a zone's image error is floored at half a zone, so the goal's own zone does not
-/// win by an infinite attraction. Inside the goal's own zone the goal heading itself is kept.
+/// The share (0..1) of the forward speed a free distance allows: 1 beyond the influence
+/// distance, falling linearly to 0 at the stop distance.
+pub fn clearance(free_m: Option<f64>, p: &FieldParams) -> f64 {
+    free_m.map_or(1.0, |d| {
+        ((d - p.stop_m) / (p.influence_m - p.stop_m)).clamp(0.0, 1.0)
+    })
+}
+
+/// Thesis 3.4: fuses the visual attraction toward the goal with the zones' repulsion through
+/// eq. 3.5 and picks the zone with the greatest weight among those not blocked and within 80 deg
+/// of the goal's bearing. `px_per_rad`
+/// converts a heading error to an image error and `e_x_max_px` is half the image width; a
+/// zone's image error is floored at half a zone, so the goal's own zone does not win by an
+/// infinite attraction. With `commit` set (the side taken in earlier cycles) only the goal's
+/// zone and the zones on that side are candidates while any of them is free; the commitment
+/// ends when the goal's own zone is chosen.
 pub fn steer(
-    goal_heading_rad: f64,
-    repulsions: &[f64; ZONES],
+    field: &ZoneField,
     px_per_rad: f64,
     e_x_max_px: f64,
     lambda: f64,
+    commit: Option<Side>,
     p: &FieldParams,
 ) -> Steering {
+    let goal_heading = field.heading_rad[field.goal_zone];
     let half_zone_px = SECTOR_HALF_RAD / ZONES as f64 * px_per_rad;
     let weight = |i: usize| {
-        let e = ((zone_heading(i) - goal_heading_rad).abs() * px_per_rad).max(half_zone_px);
-        zone_rotation_weight(e_x_max_px, e, lambda, repulsions[i])
+        let e = ((field.heading_rad[i] - goal_heading).abs() * px_per_rad).max(half_zone_px);
+        zone_rotation_weight(e_x_max_px, e, lambda, field.repulsion[i])
     };
-    let Some(best) = (0..ZONES)
-        .filter(|i| repulsions[*i] < p.blocked)
-        .max_by(|a, b| weight(*a).total_cmp(&weight(*b)))
-    else {
+    let side_of = |i: usize| match i.cmp(&field.goal_zone) {
+        std::cmp::Ordering::Less => Some(Side::Right),
+        std::cmp::Ordering::Greater => Some(Side::Left),
+        std::cmp::Ordering::Equal => None,
+    };
+    let blocked = p.blocked();
+    let free = |i: &usize| {
+        field.repulsion[*i] < blocked
+            && (field.heading_rad[*i] - goal_heading).abs() <= MAX_DEVIATION_RAD
+    };
+    let best_of = |allowed: &dyn Fn(usize) -> bool| {
+        (0..ZONES)
+            .filter(free)
+            .filter(|i| allowed(*i))
+            .max_by(|a, b| weight(*a).total_cmp(&weight(*b)))
+    };
+    let committed = commit.and_then(|side| best_of(&|i| side_of(i) != Some(opposite(side))));
+    let Some(best) = committed.or_else(|| best_of(&|_| true)) else {
         return Steering::Blocked;
     };
-    let goal_zone = (0..ZONES).min_by(|a, b| {
-        (zone_heading(*a) - goal_heading_rad)
-            .abs()
-            .total_cmp(&(zone_heading(*b) - goal_heading_rad).abs())
-    });
-    let heading_rad = if Some(best) == goal_zone {
-        goal_heading_rad
-    } else {
-        zone_heading(best)
-    };
     Steering::Heading {
-        heading_rad,
-        clearance: (1.0 - repulsions[best] / p.blocked).clamp(0.0, 1.0),
+        heading_rad: field.heading_rad[best],
+        clearance: clearance(field.free_m[best], p),
+        side: side_of(best),
+    }
+}
+
+/// The other side.
+fn opposite(side: Side) -> Side {
+    match side {
+        Side::Left => Side::Right,
+        Side::Right => Side::Left,
     }
 }

@@ -6,8 +6,10 @@ use nalgebra::{Isometry3, Translation3, Vector3};
 
 use super::approach::{approach_step, camera_in_tool, ApproachInput, ApproachParams};
 use super::cartesian::{move_tool_toward, CartesianGains};
-use super::distance::{distance_from_size, DistanceEstimator, DistanceMode};
-use super::potential_field::{RangeReading, Steering};
+use super::distance::{distance_from_ellipse, DistanceEstimator, DistanceMode};
+use super::obstacle_map::{MapParams, ObstacleMap};
+use super::odometry::Odometry;
+use super::potential_field::{Side, Steering};
 use crate::backend::ir_model::IrSensorModel;
 use crate::backend::{CameraFrame, Command, GripperCommand, Observation};
 use crate::kinematics::{solve_wln, tool_pose, SrParams, Twist, UserWeights};
@@ -86,6 +88,8 @@ pub struct TaskConfig {
     pub goal: GoalImage,
     /// Width of the goal object as the camera sees it (m), for the apparent-size distance cue.
     pub goal_width_m: f64,
+    /// Height of the goal object (m), the second apparent-size cue (it stands upright).
+    pub goal_height_m: f64,
     /// Camera-to-goal-face distance at the grasp pose (m): the depth of the goal image.
     pub grasp_depth_m: f64,
     /// Where the tool delivers the object, in base_link (m).
@@ -106,9 +110,12 @@ const NO_FEATURES_TIMEOUT_S: f64 = 2.0;
 const PADDLES_STOPPED_M: f64 = 2e-4;
 /// An opening below this after closing means the paddles closed on nothing (m).
 const MISSED_GRASP_M: f64 = 0.008;
-/// A platform reading nearer than this (m) is remembered through a following "nothing in
-/// range" reading (the Sharp fold-back).
-const NEAR_M: f64 = 0.2;
+/// A platform sensor reports an obstacle above this output (V, about 0.4 m), and clear again
+/// only below `CLEAR_V` (the CARRT code's hysteresis). The floor, seen at the end of the
+/// Sharp sensor's range (~0.8 m, 0.4 V) as the chair pitches, stays below it.
+const OBSTACLE_V: f64 = 0.75;
+/// See `OBSTACLE_V` (V, about 0.55 m).
+const CLEAR_V: f64 = 0.525;
 /// Standoff of the first IBVS stage behind the grasp pose (m).
 const PRE_GRASP_STANDOFF_M: f64 = 0.08;
 /// The object stands upright and the approach is level: IBVS servos the translations and the
@@ -117,9 +124,6 @@ const LEVEL_GRASP_AXES: [bool; 6] = [true, true, true, false, true, false];
 /// The grasp phase begins only with the goal within this fraction of the image width of the
 /// centre (the approach keeps turning toward it until then).
 const CENTRED_FRACTION: f64 = 0.08;
-/// CamShift ellipse axis per apparent width of a uniformly coloured face (4 sigma of a uniform
-/// distribution = 4 / sqrt(12)).
-const ELLIPSE_PER_WIDTH: f64 = 1.1547;
 /// SIFT runs on every n-th camera frame in the grasp phase (15 Hz / 3 = 5 Hz: the thesis found
 /// SIFT slow, and the IBVS twist is held in between).
 const SIFT_EVERY_NTH_FRAME: u32 = 3;
@@ -130,12 +134,14 @@ const SELECT_HALF_PX: u32 = 12;
 struct PlatformSensor {
     /// Index in `Observation::ir_volts`.
     index: usize,
+    /// Position in base_link, x and y (m).
+    position_m: [f64; 2],
     /// Beam heading in base_link (rad).
     heading_rad: f64,
     /// Its volts -> metres model.
     model: IrSensorModel,
-    /// The last distance below `NEAR_M` (m), kept through fold-back readings.
-    near_m: Option<f64>,
+    /// In the obstacle state of the `OBSTACLE_V` / `CLEAR_V` hysteresis.
+    obstacle: bool,
 }
 
 /// The controller of the whole task. `update` reads no clock and does no I/O.
@@ -160,6 +166,12 @@ pub struct TaskMachine {
     gripper_ir: usize,
     /// The platform IR sensors (those on the chair body), resolved once.
     platform: Vec<PlatformSensor>,
+    /// The chair's pose from its wheel encoders.
+    odometry: Odometry,
+    /// What the platform sensors have seen, in the odometry frame.
+    obstacles: ObstacleMap,
+    /// The side of the goal an obstacle is being passed on.
+    side: Option<Side>,
     last_opening_m: f64,
     phase_start_t: f64,
     lift_target: Option<Isometry3<f64>>,
@@ -206,11 +218,13 @@ impl TaskMachine {
                 let mount = model.mount(&spec.link)?;
                 (mount.body == model.root_link).then(|| {
                     let beam = mount.offset.rotation * Vector3::x();
+                    let at = mount.offset.translation.vector;
                     PlatformSensor {
                         index,
+                        position_m: [at.x, at.y],
                         heading_rad: beam.y.atan2(beam.x),
                         model: IrSensorModel::new(&spec.model),
-                        near_m: None,
+                        obstacle: false,
                     }
                 })
             })
@@ -233,6 +247,9 @@ impl TaskMachine {
             pre_grasp: true,
             gripper_ir,
             platform,
+            odometry: Odometry::default(),
+            obstacles: ObstacleMap::new(MapParams::default()),
+            side: None,
             last_opening_m: f64::INFINITY,
             phase_start_t: 0.0,
             lift_target: None,
@@ -302,6 +319,7 @@ impl TaskMachine {
 
     /// One control cycle: the command for the next period.
     pub fn update(&mut self, model: &RobotModel, obs: &Observation) -> Command {
+        self.map_platform(model, obs);
         let command = match self.phase.clone() {
             Phase::AwaitSelection | Phase::Halted(_) => Command::stop(),
             Phase::Approach => self.approach(model, obs),
@@ -326,28 +344,30 @@ impl TaskMachine {
         obs.ir_volts.get(self.gripper_ir).copied().unwrap_or(0.0)
     }
 
-    /// The platform sensors' readings as distances, with the fold-back guard: a Sharp sensor
-    /// that was seeing an obstacle closer than `NEAR_M` and then reads "nothing" has almost
-    /// certainly come closer still (below ~7 cm the output folds back and at contact it reads
-    /// like empty space), so the near distance is kept until a valid reading replaces it.
-    fn platform_readings(&mut self, obs: &Observation) -> Vec<RangeReading> {
-        self.platform
-            .iter_mut()
-            .filter_map(|sensor| {
-                let volts = *obs.ir_volts.get(sensor.index)?;
-                let distance = match sensor.model.distance_m(volts) {
-                    Some(d) => {
-                        sensor.near_m = (d < NEAR_M).then_some(d);
-                        Some(d)
-                    }
-                    None => sensor.near_m,
-                };
-                Some(RangeReading {
-                    heading_rad: sensor.heading_rad,
-                    distance_m: distance,
-                })
-            })
-            .collect()
+    /// Dead-reckons the chair and maps the platform readings of sensors in the obstacle state
+    /// (`OBSTACLE_V`, `CLEAR_V`). A Sharp sensor that
+    /// comes closer than ~7 cm folds back (at contact it reads like empty space); the points it
+    /// mapped on the way in stay, so the obstacle is still known.
+    fn map_platform(&mut self, model: &RobotModel, obs: &Observation) {
+        let pose = self.odometry.update(&model.chair, obs.wheel_angles_rad);
+        for sensor in &mut self.platform {
+            let Some(volts) = obs.ir_volts.get(sensor.index).copied() else {
+                continue;
+            };
+            if volts > OBSTACLE_V {
+                sensor.obstacle = true;
+            } else if volts < CLEAR_V {
+                sensor.obstacle = false;
+            }
+            let distance = sensor
+                .obstacle
+                .then(|| sensor.model.distance_m(volts))
+                .flatten();
+            if let Some(d) = distance {
+                self.obstacles
+                    .add(obs.t_s, &pose, sensor.position_m, sensor.heading_rad, d);
+            }
+        }
     }
 
     fn approach(&mut self, model: &RobotModel, obs: &Observation) -> Command {
@@ -365,15 +385,24 @@ impl TaskMachine {
                     let native = model.sensors.camera("camera_optical").map(|c| c.intrinsics);
                     if let Some(native) = native {
                         let k = scaled_intrinsics(&native, frame.width_px, frame.height_px);
-                        // CamShift's ellipse spans 4 standard deviations of the tracked colour:
-                        // 1.155x the width of a uniformly coloured face.
-                        let visual = distance_from_size(
+                        let visual = distance_from_ellipse(
                             k.fx_px,
+                            k.fy_px,
                             self.config.goal_width_m,
-                            track.ellipse.size_px[0].min(track.ellipse.size_px[1])
-                                / ELLIPSE_PER_WIDTH,
+                            self.config.goal_height_m,
+                            track.ellipse.size_px,
+                            track.centroid_px[1],
+                            f64::from(k.height_px),
                         );
                         let volts = self.gripper_volts(obs);
+                        tracing::debug!(
+                            t_s = obs.t_s,
+                            visual_m = ?visual,
+                            ir_v = volts,
+                            ellipse_px = ?track.ellipse.size_px,
+                            centroid_px = ?track.centroid_px,
+                            "distance cues"
+                        );
                         self.distance.update(volts, visual);
                         self.frame_intrinsics = Some(k);
                     }
@@ -401,21 +430,37 @@ impl TaskMachine {
             self.begin_grasp(obs.t_s);
             return Command::stop();
         }
-        let platform = self.platform_readings(obs);
+        let obstacles = self
+            .obstacles
+            .points_in_chair(obs.t_s, &self.odometry.pose());
         let input = ApproachInput {
             q: &obs.arm_q_rad,
             centroid_px: centroid,
             intrinsics: &k,
             distance_m: z,
             initial_distance_m: z_initial,
-            platform: &platform,
+            obstacles_m: &obstacles,
+            commit: self.side,
         };
         let Some(out) = approach_step(model, &input, &self.config.approach) else {
             return Command::stop();
         };
-        if out.steering == Steering::Blocked {
-            self.enter(obs.t_s, Phase::Halted(HaltReason::Blocked));
-            return Command::stop();
+        tracing::debug!(
+            t_s = obs.t_s,
+            z_m = z,
+            odometry = ?self.odometry.pose(),
+            mapped = obstacles.len(),
+            goal_heading_rad = out.goal_heading_rad,
+            repulsion = ?out.field.repulsion.map(|r| (r * 10.0).round() / 10.0),
+            steering = ?out.steering,
+            "approach"
+        );
+        match out.steering {
+            Steering::Blocked => {
+                self.enter(obs.t_s, Phase::Halted(HaltReason::Blocked));
+                return Command::stop();
+            }
+            Steering::Heading { side, .. } => self.side = side,
         }
         self.weights.push(WeightsRow {
             t_s: obs.t_s,

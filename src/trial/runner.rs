@@ -129,6 +129,7 @@ pub fn run_trial(
     let config = TaskConfig {
         goal: goal_image,
         goal_width_m: plan.width_m,
+        goal_height_m: goal.height_m(),
         grasp_depth_m: plan.face_depth_m,
         delivery_in_chair_m: Vector3::from(scenario.delivery.position_m),
         distance_mode: opts.distance_mode,
@@ -239,6 +240,7 @@ pub fn run_trial(
             break;
         }
         let world = robot.inner().world();
+        tracing::debug!(t_s = t, chair_pose = ?world.chair_pose(), "ground truth");
         if let Some((link, what)) = world
             .robot_contacts()
             .into_iter()
