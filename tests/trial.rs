@@ -79,21 +79,45 @@ fn a_missing_plot_font_is_an_error_naming_its_path() {
     );
 }
 
-#[test]
-fn a_reduced_batch_on_the_kitchen_scene_mostly_succeeds() {
+/// Runs `n` trials of `name` (batch seed 1, 2 jobs): how many succeeded, and every outcome.
+fn batch(name: &str, n: usize) -> (usize, Vec<String>) {
     let m = RobotModel::load_default().unwrap();
-    let (s, dir) = scene("kitchen.toml");
+    let (s, dir) = scene(name);
     let spec = BatchSpec {
         scenario: &s,
         base_dir: &dir,
         template: options(0, &m),
         seed: 1,
-        n: 4,
+        n,
         jobs: 2,
     };
-    let results = run_batch(&m, &spec, &|_, _, _| {});
-    let reports: Vec<_> = results.into_iter().map(|r| r.unwrap().report).collect();
+    let reports: Vec<_> = run_batch(&m, &spec, &|_, _, _| {})
+        .into_iter()
+        .map(|r| r.unwrap().report)
+        .collect();
     let ok = reports.iter().filter(|r| r.success).count();
-    let causes: Vec<_> = reports.iter().map(|r| (&r.cause, &r.detail)).collect();
-    assert!(ok >= 3, "{ok}/4 succeeded: {causes:?}");
+    let outcomes = reports
+        .iter()
+        .map(|r| format!("seed {}: {:?} {}", r.seed, r.cause, r.detail))
+        .collect();
+    (ok, outcomes)
+}
+
+#[test]
+fn a_reduced_batch_on_the_kitchen_scene_mostly_succeeds() {
+    let (ok, outcomes) = batch("kitchen.toml", 4);
+    assert!(ok >= 3, "{ok}/4 succeeded: {outcomes:?}");
+}
+
+/// The controller issue's requirement: 6 trials each of the kitchen and the obstacle scene,
+/// at least 5 of 6 succeeding. Not met yet (batch seed 1: kitchen 4/6, two arm-table
+/// contacts; obstacle 0/6, the chair clears the box but then meets a table leg the four
+/// platform beams do not see, or a paddle sweeps the bottle): run with `--ignored`.
+#[test]
+#[ignore = "kitchen 4/6 and obstacle 0/6 at batch seed 1; the issue asks for 5/6 each"]
+fn reduced_batches_on_the_kitchen_and_obstacle_scenes_pass_five_of_six() {
+    for name in ["kitchen.toml", "obstacle.toml"] {
+        let (ok, outcomes) = batch(name, 6);
+        assert!(ok >= 5, "{name}: {ok}/6 succeeded: {outcomes:?}");
+    }
 }
