@@ -42,6 +42,9 @@ pub struct RunArgs {
     /// Width of the goal object as the camera sees it (m), on real hardware.
     #[arg(long)]
     pub goal_width_m: Option<f64>,
+    /// Height of the goal object (m), on real hardware.
+    #[arg(long)]
+    pub goal_height_m: Option<f64>,
     /// Camera-to-goal-face distance at which the goal image was taken (m), on real hardware.
     #[arg(long)]
     pub grasp_depth_m: Option<f64>,
@@ -100,6 +103,7 @@ fn hardware_task(model: &RobotModel, args: &RunArgs) -> Result<TaskMachine, CliE
     let config = TaskConfig {
         goal,
         goal_width_m: positive("--goal-width-m", args.goal_width_m)?,
+        goal_height_m: positive("--goal-height-m", args.goal_height_m)?,
         grasp_depth_m: positive("--grasp-depth-m", args.grasp_depth_m)?,
         delivery_in_chair_m: parse_delivery(&args.delivery_m)?,
         distance_mode: DistanceMode::Fused,

@@ -10,6 +10,7 @@ use crate::control::distance::DistanceMode;
 use crate::model::RobotModel;
 use crate::trial::batch::{run_batch, BatchSpec};
 use crate::trial::hil::run_hil_trial;
+use crate::trial::plots::PlotError;
 use crate::trial::report::{summarize, table, write_trial};
 use crate::trial::runner::{run_trial, TrialOptions};
 
@@ -55,6 +56,13 @@ fn trial_options(model: &RobotModel, seed: u64, distance: &str) -> Result<TrialO
     Ok(opts)
 }
 
+/// Prints each plot that was not written as a warning (the trial's data files were).
+fn warn_plots(errors: &[PlotError]) {
+    for e in errors {
+        eprintln!("warning: plot not written: {e}");
+    }
+}
+
 /// Runs the trial and prints its outcome.
 pub fn run(model: RobotModel, args: &TrialArgs) -> Result<(), CliError> {
     let outcome = if args.backend == "hw" {
@@ -81,7 +89,7 @@ pub fn run(model: RobotModel, args: &TrialArgs) -> Result<(), CliError> {
             problem: e.to_string(),
         })?
     };
-    write_trial(
+    let plot_errors = write_trial(
         &args.out,
         &outcome.report,
         &outcome.weights,
@@ -92,6 +100,7 @@ pub fn run(model: RobotModel, args: &TrialArgs) -> Result<(), CliError> {
         flag: "--out".into(),
         problem: format!("{}: {e}", args.out.display()),
     })?;
+    warn_plots(&plot_errors);
     let r = &outcome.report;
     println!(
         "{}: seed {} {} in {:.1} s simulated (task time {}), {} selection(s)",
@@ -179,12 +188,12 @@ pub fn run_batch_cli(model: RobotModel, args: &TrialsArgs) -> Result<(), CliErro
             problem: e.to_string(),
         })?;
         let dir = args.out.join(format!("trial_{i:03}"));
-        write_trial(&dir, &o.report, &o.weights, &o.velocities, &o.frames).map_err(|e| {
-            CliError::Usage {
+        let plot_errors = write_trial(&dir, &o.report, &o.weights, &o.velocities, &o.frames)
+            .map_err(|e| CliError::Usage {
                 flag: "--out".into(),
                 problem: format!("{}: {e}", dir.display()),
-            }
-        })?;
+            })?;
+        warn_plots(&plot_errors);
         reports.push(o.report);
     }
     let summary = summarize(&scenario.name, &reports);

@@ -4,5 +4,6 @@ pub mod batch;
 pub mod grasp_plan;
 pub mod hil;
 pub mod operator;
+pub mod plots;
 pub mod report;
 pub mod runner;

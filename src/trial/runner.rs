@@ -161,6 +161,7 @@ pub fn prepare(
     let config = TaskConfig {
         goal: goal_image,
         goal_width_m: plan.width_m,
+        goal_height_m: goal.height_m(),
         grasp_depth_m: plan.face_depth_m,
         delivery_in_chair_m: Vector3::from(scenario.delivery.position_m),
         distance_mode,
