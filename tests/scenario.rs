@@ -79,7 +79,7 @@ fn fixture_is_valid() {
     assert_eq!(s.floor.friction, 0.8);
     assert_eq!(s.lights.len(), 1);
     assert_eq!(s.lights[0].position_m, [0.0, 0.0, 3.0]);
-    assert_eq!(s.delivery.position_m, [0.5, 0.0, 0.75]);
+    assert_eq!(s.delivery.position_m, [0.55, 0.15, 0.70]);
     assert_eq!(
         s.objects[1].texture,
         Texture::File {
@@ -166,7 +166,7 @@ fn save_load_round_trip_writes_defaults() {
         "exposure_ev = 0.0",
         "motion_blur_s = 0.0",
         "motion_blur_samples = 6",
-        "position_m = [0.5, 0.0, 0.75]",
+        "position_m = [0.55, 0.15, 0.7]",
         "start_xy_m = 0.0",
         "intensity = 1.0",
         "color = [",

@@ -49,7 +49,7 @@ pub struct RunArgs {
     #[arg(long)]
     pub grasp_depth_m: Option<f64>,
     /// Delivery point of the tool in base_link, `x,y,z` (m).
-    #[arg(long, default_value = "0.5,0,0.75")]
+    #[arg(long, default_value = "0.55,0.15,0.7")]
     pub delivery_m: String,
     /// Where each prompt writes the camera frame to click on.
     #[arg(long, default_value = "select.png")]
