@@ -15,7 +15,7 @@ const FACE_BEHIND_TOOL_M: f64 = 0.083;
 const PADDLE_CLEARANCE_M: f64 = 0.005;
 /// The paddles close this fraction of the object's height above its centre: grasping at the
 /// centre, the forearm (arm_link_5) grazed the table top in 6 of 30 kitchen trials; at 0.2,
-/// 2 of 30; at 0.3, 4 of 30.
+/// 2 of 30; at 0.3, 5 of 30 (4 collisions, 1 timeout).
 const GRASP_RAISE_FRACTION: f64 = 0.2;
 
 /// The desired grasp of one object.
