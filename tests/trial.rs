@@ -103,21 +103,19 @@ fn batch(name: &str, n: usize) -> (usize, Vec<String>) {
     (ok, outcomes)
 }
 
+/// The controller issue's reduced CI batch on the kitchen: 6 trials, at least 5 succeeding.
 #[test]
-fn a_reduced_batch_on_the_kitchen_scene_mostly_succeeds() {
-    let (ok, outcomes) = batch("kitchen.toml", 4);
-    assert!(ok >= 3, "{ok}/4 succeeded: {outcomes:?}");
+fn a_reduced_batch_of_six_kitchen_trials_passes_five() {
+    let (ok, outcomes) = batch("kitchen.toml", 6);
+    assert!(ok >= 5, "{ok}/6 succeeded: {outcomes:?}");
 }
 
-/// The controller issue's requirement: 6 trials each of the kitchen and the obstacle scene,
-/// at least 5 of 6 succeeding. Not met yet (batch seed 1: kitchen 4/6, two arm-table
-/// contacts; obstacle 0/6, the chair clears the box but then meets a table leg the four
-/// platform beams do not see, or a paddle sweeps the bottle): run with `--ignored`.
+/// The same on the obstacle scene. Not met yet (30 trials: 1 success): the chair clears the
+/// box but then meets a table leg the four platform beams do not see, or a paddle sweeps the
+/// bottle. Run with `--ignored`.
 #[test]
-#[ignore = "kitchen 4/6 and obstacle 0/6 at batch seed 1; the issue asks for 5/6 each"]
-fn reduced_batches_on_the_kitchen_and_obstacle_scenes_pass_five_of_six() {
-    for name in ["kitchen.toml", "obstacle.toml"] {
-        let (ok, outcomes) = batch(name, 6);
-        assert!(ok >= 5, "{name}: {ok}/6 succeeded: {outcomes:?}");
-    }
+#[ignore = "obstacle scene: 1/30 succeed; the issue asks for 5/6"]
+fn a_reduced_batch_of_six_obstacle_trials_passes_five() {
+    let (ok, outcomes) = batch("obstacle.toml", 6);
+    assert!(ok >= 5, "{ok}/6 succeeded: {outcomes:?}");
 }
