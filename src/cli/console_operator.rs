@@ -39,7 +39,10 @@ impl ConsoleOperator {
 
 /// Parses `u v` (pixels) from a line.
 fn parse_click(line: &str) -> Option<(f64, f64)> {
-    let mut it = line.trim().split([' ', ',', '\t']).filter(|s| !s.is_empty());
+    let mut it = line
+        .trim()
+        .split([' ', ',', '\t'])
+        .filter(|s| !s.is_empty());
     let u = it.next()?.parse::<f64>().ok()?;
     let v = it.next()?.parse::<f64>().ok()?;
     (u.is_finite() && v.is_finite() && it.next().is_none()).then_some((u, v))
