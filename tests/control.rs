@@ -175,6 +175,7 @@ fn far_away_the_chair_does_the_driving_and_near_the_arm_does_more() {
             initial_distance_m: 2.7,
             obstacles_m: &[],
             commit: None,
+            goal_height_m: 0.27,
         };
         approach_step(&m, &input, &ApproachParams::default()).unwrap()
     };

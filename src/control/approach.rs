@@ -77,6 +77,28 @@ pub struct ApproachInput<'a> {
     pub obstacles_m: &'a [[f64; 2]],
     /// The side of the goal an obstacle is being passed on, from the previous cycle.
     pub commit: Option<Side>,
+    /// Height of the goal object (m): the approach holds the paddles at the grasp height.
+    pub goal_height_m: f64,
+}
+
+/// The paddles close this fraction of the goal's height above its centre (the grasp plan
+/// enrolls the goal image there; the approach holds the paddles at that height). Grasping at
+/// the centre, the forearm (arm_link_5) grazed the table top in 6 of 30 kitchen trials; at
+/// 0.2, 2 of 30; at 0.3, 5 of 30 (4 collisions, 1 timeout).
+pub const GRASP_ABOVE_CENTRE_FRACTION: f64 = 0.2;
+
+/// Where the goal's centroid should sit in the image (px, v) so that the tool point, below
+/// the camera, is at the grasp height: the line of sight passes `sight_above_tool_m` plus the
+/// grasp's raise above the goal's centre, at distance `z_m`. Kept within the lower half of the
+/// frame so the goal stays in view.
+fn centroid_row_for_grasp_height(
+    k: &CameraIntrinsics,
+    sight_above_tool_m: f64,
+    goal_height_m: f64,
+    z_m: f64,
+) -> f64 {
+    let above = sight_above_tool_m + GRASP_ABOVE_CENTRE_FRACTION * goal_height_m;
+    k.cy_px + (k.fy_px * above / z_m.max(0.1)).clamp(0.0, 0.5 * k.cy_px)
 }
 
 /// The approach's decision for one cycle, with what the thesis logged.
@@ -169,7 +191,8 @@ pub fn approach_step(
     p: &ApproachParams,
 ) -> Option<ApproachOutput> {
     let tool_pose = tool_pose(&model.arm, input.q);
-    let cam = tool_pose * camera_in_tool(model)?;
+    let cam_in_tool = camera_in_tool(model)?;
+    let cam = tool_pose * cam_in_tool;
     let k = input.intrinsics;
     let [u, v] = input.centroid_px;
     let ray = cam.rotation * Vector3::new((u - k.cx_px) / k.fx_px, (v - k.cy_px) / k.fy_px, 1.0);
@@ -212,13 +235,16 @@ pub fn approach_step(
     let z = input.distance_m;
     let speed = (p.k_distance * (z - p.grasp_distance_m)).clamp(0.0, p.max_speed_m_s)
         * chosen_clearance.min(ahead);
-    // Vertical centring only keeps the goal in view (a dead band of +/- VERTICAL_DEAD_BAND of
-    // the half height): centring it exactly would lower the paddles 8.5 cm below the camera's
-    // line of sight, into the goal's support. The grasp's IBVS sets the final height.
+    // Vertical centring holds the goal's centroid at the row that puts the paddles at the grasp
+    // height (the camera rides above the tool point: centring the goal exactly would lower
+    // the paddles into the goal's support), with a dead band of +/- VERTICAL_DEAD_BAND of the
+    // half height. The grasp's IBVS sets the final height.
+    let v_target =
+        centroid_row_for_grasp_height(k, -cam_in_tool.translation.y, input.goal_height_m, z);
     let band = VERTICAL_DEAD_BAND * k.cy_px;
-    let excess = (v - k.cy_px).abs() - band;
+    let excess = (v - v_target).abs() - band;
     let vertical = if excess > 0.0 {
-        -p.k_vertical * (v - k.cy_px).signum() * excess / k.fy_px * z
+        -p.k_vertical * (v - v_target).signum() * excess / k.fy_px * z
     } else {
         0.0
     };

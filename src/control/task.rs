@@ -449,6 +449,7 @@ impl TaskMachine {
             initial_distance_m: z_initial,
             obstacles_m: &obstacles,
             commit: self.side,
+            goal_height_m: self.config.goal_height_m,
         };
         let Some(out) = approach_step(model, &input, &self.config.approach) else {
             return Command::stop();

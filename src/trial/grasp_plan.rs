@@ -4,7 +4,7 @@
 use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector3};
 
 use crate::backend::sim::scene::{GraspableObject, ObjectShape};
-use crate::control::approach::camera_in_tool;
+use crate::control::approach::{camera_in_tool, GRASP_ABOVE_CENTRE_FRACTION};
 use crate::model::RobotModel;
 
 /// Distance from the tool point back to where the object's near face should sit (m): the
@@ -13,11 +13,6 @@ use crate::model::RobotModel;
 const FACE_BEHIND_TOOL_M: f64 = 0.083;
 /// Clearance the open paddles need on each side of the object (m).
 const PADDLE_CLEARANCE_M: f64 = 0.005;
-/// The paddles close this fraction of the object's height above its centre: grasping at the
-/// centre, the forearm (arm_link_5) grazed the table top in 6 of 30 kitchen trials; at 0.2,
-/// 2 of 30; at 0.3, 5 of 30 (4 collisions, 1 timeout).
-const GRASP_RAISE_FRACTION: f64 = 0.2;
-
 /// The desired grasp of one object.
 #[derive(Debug, Clone, PartialEq)]
 pub struct GraspPlan {
@@ -89,8 +84,8 @@ pub fn grasp_plan(
     let rotation = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(
         Matrix3::from_columns(&[x, y, z]),
     ));
-    let face =
-        c - approach * half_depth + Vector3::z() * (GRASP_RAISE_FRACTION * object.height_m());
+    let face = c - approach * half_depth
+        + Vector3::z() * (GRASP_ABOVE_CENTRE_FRACTION * object.height_m());
     let tool_in_world = Isometry3::from_parts(
         Translation3::from(face + approach * FACE_BEHIND_TOOL_M),
         rotation,
