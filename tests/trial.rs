@@ -119,3 +119,12 @@ fn a_reduced_batch_of_six_obstacle_trials_passes_five() {
     let (ok, outcomes) = batch("obstacle.toml", 6);
     assert!(ok >= 5, "{ok}/6 succeeded: {outcomes:?}");
 }
+
+/// Fixed bug: on the shelf the approach held the goal near the image centre, which put the
+/// paddles (below the camera) at the height of the goal's support board, and every trial
+/// drove a paddle into it. The approach now holds the paddles at the grasp height.
+#[test]
+fn shelf_trials_keep_the_paddles_off_the_support_board() {
+    let (ok, outcomes) = batch("shelf.toml", 4);
+    assert_eq!(ok, 4, "{outcomes:?}");
+}
