@@ -1,7 +1,9 @@
 //! The approach weights, the potential field, the distance fusion and the Cartesian move.
 
 use nalgebra::{Isometry3, Translation3, Vector3};
-use wmra::control::approach::{approach_step, ApproachInput, ApproachParams};
+use wmra::control::approach::{
+    approach_step, camera_in_tool, centroid_row_for_grasp_height, ApproachInput, ApproachParams,
+};
 use wmra::control::cartesian::{move_tool_toward, CartesianGains};
 use wmra::control::distance::{distance_from_size, fuse};
 use wmra::control::obstacle_map::{MapParams, ObstacleMap};
@@ -166,10 +168,14 @@ fn far_away_the_chair_does_the_driving_and_near_the_arm_does_more() {
     let m = RobotModel::load_default().unwrap();
     let q = START_Q_DEG.map(f64::to_radians);
     let k = m.sensors.camera("camera_optical").unwrap().intrinsics;
+    // The goal right of centre, at the row where the approach holds it (the paddles at the
+    // grasp height), so only the distance changes between the runs.
+    let sight_above_tool = -camera_in_tool(&m).unwrap().translation.y;
     let run = |z: f64| {
+        let row = centroid_row_for_grasp_height(&k, sight_above_tool, 0.27, z);
         let input = ApproachInput {
             q: &q,
-            centroid_px: [k.cx_px + 40.0, k.cy_px],
+            centroid_px: [k.cx_px + 40.0, row],
             intrinsics: &k,
             distance_m: z,
             initial_distance_m: 2.7,

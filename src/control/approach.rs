@@ -91,7 +91,7 @@ pub const GRASP_ABOVE_CENTRE_FRACTION: f64 = 0.2;
 /// the camera, is at the grasp height: the line of sight passes `sight_above_tool_m` plus the
 /// grasp's raise above the goal's centre, at distance `z_m`. Kept within the lower half of the
 /// frame so the goal stays in view.
-fn centroid_row_for_grasp_height(
+pub fn centroid_row_for_grasp_height(
     k: &CameraIntrinsics,
     sight_above_tool_m: f64,
     goal_height_m: f64,
