@@ -79,11 +79,14 @@ pub fn check(model: RobotModel, command: &HwCommand) -> Result<(), CliError> {
                     ),
                     Err(e) => missing.push(format!("labjack AIN{}: {e}", lj_cfg.centre_tap_ain)),
                 }
-                for (link, ch) in &lj_cfg.ir_ain {
-                    match lj.read_ain(&[*ch]) {
-                        Ok(v) => println!("  {link} AIN{ch}: {:.3} V", v[0]),
-                        Err(e) => missing.push(format!("labjack {link} AIN{ch}: {e}")),
+                let channels: Vec<u16> = lj_cfg.ir_ain.values().copied().collect();
+                match lj.read_ain(&channels) {
+                    Ok(volts) => {
+                        for ((link, ch), v) in lj_cfg.ir_ain.iter().zip(volts) {
+                            println!("  {link} AIN{ch}: {v:.3} V");
+                        }
                     }
+                    Err(e) => missing.push(format!("labjack IR channels {channels:?}: {e}")),
                 }
             }
             Err(e) => missing.push(format!("labjack {addr}: {e}")),

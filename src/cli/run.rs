@@ -15,7 +15,7 @@ use crate::backend::sim::scene::Scenario;
 use crate::backend::{Backend, CameraFrame, Command, Limiter, LimiterConfig};
 use crate::control::approach::ApproachParams;
 use crate::control::distance::DistanceMode;
-use crate::control::operator::{Operator, Prompt};
+use crate::control::operator::Operator;
 use crate::control::task::{Phase, TaskConfig, TaskMachine};
 use crate::emulate::rig::Rig;
 use crate::model::RobotModel;
@@ -175,12 +175,7 @@ pub fn run(model: RobotModel, args: &RunArgs) -> Result<(), CliError> {
         let mut command = Command::stop();
         if task.wants_selection() {
             if let Some(frame) = &last_frame {
-                let prompt = match task.phase() {
-                    Phase::Halted(h) => Prompt::Reselect {
-                        reason: format!("{h:?}"),
-                    },
-                    _ => Prompt::SelectGoal,
-                };
+                let prompt = task.prompt();
                 if let Some(click) = operator.select(&prompt, frame) {
                     if let Err(e) = task.select(frame, click) {
                         eprintln!("selection refused: {e}");

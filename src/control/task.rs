@@ -9,6 +9,7 @@ use super::cartesian::{move_tool_toward, CartesianGains};
 use super::distance::{distance_from_ellipse, DistanceEstimator, DistanceMode};
 use super::obstacle_map::{MapParams, ObstacleMap};
 use super::odometry::Odometry;
+use super::operator::Prompt;
 use super::potential_field::{Side, Steering};
 use crate::backend::ir_model::IrSensorModel;
 use crate::backend::{CameraFrame, Command, GripperCommand, Observation};
@@ -278,6 +279,17 @@ impl TaskMachine {
     /// The commanded tool twists (velocities.csv rows).
     pub fn velocities_log(&self) -> &[VelocityRow] {
         &self.velocities
+    }
+
+    /// What to ask the operator while a selection is awaited: select the goal, or select it
+    /// again after a halt, with the halt's named cause.
+    pub fn prompt(&self) -> Prompt {
+        match &self.phase {
+            Phase::Halted(h) => Prompt::Reselect {
+                reason: format!("{h:?}"),
+            },
+            _ => Prompt::SelectGoal,
+        }
     }
 
     /// True while the operator's selection is awaited.

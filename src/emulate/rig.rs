@@ -321,7 +321,7 @@ impl Wiring {
         plant: &Plant,
         labjack: &Mutex<T7State>,
         galil: &Mutex<GalilState>,
-    ) -> (PlantInputs, JoystickVolts) {
+    ) -> PlantInputs {
         let idle = plant.world.joystick_calibration().idle();
         let mut volts = {
             let s = labjack.lock().unwrap_or_else(|e| e.into_inner());
@@ -356,14 +356,11 @@ impl Wiring {
         } else {
             GripperCommand::Hold
         };
-        (
-            PlantInputs {
-                joystick: volts,
-                arm_rates_rad_s,
-                gripper,
-            },
-            volts,
-        )
+        PlantInputs {
+            joystick: volts,
+            arm_rates_rad_s,
+            gripper,
+        }
     }
 
     /// Writes the plant's state to the devices' inputs: AIN volts, encoder counts.
@@ -443,7 +440,7 @@ fn step(
     galil: &Mutex<GalilState>,
     camera: &MjpegCamera,
 ) -> Result<(), String> {
-    let (inputs, volts) = wiring.inputs(p, labjack, galil);
+    let inputs = wiring.inputs(p, labjack, galil);
     let Plant {
         model,
         world,
@@ -457,6 +454,6 @@ fn step(
     if let Some(frame) = sim_camera.take() {
         camera.publish(&frame)?;
     }
-    wiring.write_outputs(p, labjack, galil, volts);
+    wiring.write_outputs(p, labjack, galil, inputs.joystick);
     Ok(())
 }

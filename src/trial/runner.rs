@@ -14,7 +14,7 @@ use crate::backend::sim::{CameraConfig, SimBackend, SimWorld, CONTROL_PERIOD_S};
 use crate::backend::{Backend, BackendError, CameraFrame, Command, Limiter, LimiterConfig};
 use crate::control::approach::ApproachParams;
 use crate::control::distance::DistanceMode;
-use crate::control::operator::{jog_command, Operator, Prompt};
+use crate::control::operator::{jog_command, Operator};
 use crate::control::task::{scaled_intrinsics, HaltReason, Phase, TaskConfig, TaskMachine};
 use crate::model::RobotModel;
 use crate::vision::GoalImage;
@@ -309,12 +309,7 @@ pub fn drive_observed<P: TrialPlant>(
                     }
                 }
                 operator.aim(click);
-                let prompt = match task.phase() {
-                    Phase::Halted(h) => Prompt::Reselect {
-                        reason: format!("{h:?}"),
-                    },
-                    _ => Prompt::SelectGoal,
-                };
+                let prompt = task.prompt();
                 match operator.select(&prompt, frame) {
                     Some(click) => {
                         if task.select(frame, click).is_ok() {

@@ -82,7 +82,9 @@ pub struct HardwareBackend {
     start: Instant,
     /// When the next read is due.
     deadline: Instant,
-    ir_channels: Vec<u16>,
+    /// The AIN channels read each cycle: the centre tap, then the IR sensors in
+    /// `model.sensors.ir` order.
+    ain_channels: Vec<u16>,
     /// The centre-tap reference measured at the latest read (V).
     centre_v: f64,
     /// The first fault; while set, nothing moves.
@@ -180,7 +182,8 @@ impl HardwareBackend {
                 .spawn(move || watchdog_loop(&devices, &watch, limit))
                 .map_err(|e| device("watchdog", e))?
         };
-        let ir_channels = config.ir_channels(&model);
+        let mut ain_channels = vec![config.labjack.centre_tap_ain];
+        ain_channels.extend(config.ir_channels(&model));
         let now = Instant::now();
         Ok(HardwareBackend {
             model,
@@ -191,7 +194,7 @@ impl HardwareBackend {
             watchdog: Some(watchdog),
             start: now,
             deadline: now,
-            ir_channels,
+            ain_channels,
             centre_v: centre,
             fault: None,
             heartbeat: 0,
@@ -249,14 +252,11 @@ impl HardwareBackend {
     }
 
     fn read_devices(&mut self) -> Result<Observation, BackendError> {
-        let lj = &self.config.labjack;
-        let mut channels = vec![lj.centre_tap_ain];
-        channels.extend(&self.ir_channels);
         let (volts, wheels, tp) = {
             let mut d = lock(&self.devices);
             let volts = d
                 .labjack
-                .read_ain(&channels)
+                .read_ain(&self.ain_channels)
                 .map_err(|e| device("labjack", e))?;
             let left = d
                 .labjack

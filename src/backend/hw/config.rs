@@ -161,6 +161,15 @@ pub struct HwConfig {
     pub emulator: Option<EmulatorSection>,
 }
 
+/// Resolves the `host:port` in `field` to its first socket address.
+fn resolve(field: &str, address: &str) -> Result<SocketAddr, String> {
+    address
+        .to_socket_addrs()
+        .ok()
+        .and_then(|mut it| it.next())
+        .ok_or_else(|| format!("{field}: {address:?} is not a host:port address"))
+}
+
 /// Checks fields and names the first bad one.
 struct Check<'a> {
     file: &'a Path,
@@ -192,10 +201,7 @@ impl Check<'_> {
     }
 
     fn address(&self, field: &str, a: &str) -> Result<SocketAddr, HwConfigError> {
-        a.to_socket_addrs()
-            .ok()
-            .and_then(|mut it| it.next())
-            .ok_or_else(|| self.fail(field, format!("{a:?} is not a host:port address")))
+        resolve(field, a).map_err(|_| self.fail(field, format!("{a:?} is not a host:port address")))
     }
 
     fn ain(&self, field: &str, ch: u16) -> Result<(), HwConfigError> {
@@ -227,20 +233,14 @@ impl HwConfig {
         Ok(config)
     }
 
-    /// The LabJack's address.
-    pub fn labjack_addr(&self) -> Result<SocketAddr, HwConfigError> {
-        Check {
-            file: Path::new("hw.toml"),
-        }
-        .address("labjack.address", &self.labjack.address)
+    /// The LabJack's address (resolved now; the error names the field).
+    pub fn labjack_addr(&self) -> Result<SocketAddr, String> {
+        resolve("labjack.address", &self.labjack.address)
     }
 
-    /// The Galil's address.
-    pub fn galil_addr(&self) -> Result<SocketAddr, HwConfigError> {
-        Check {
-            file: Path::new("hw.toml"),
-        }
-        .address("galil.address", &self.galil.address)
+    /// The Galil's address (resolved now; the error names the field).
+    pub fn galil_addr(&self) -> Result<SocketAddr, String> {
+        resolve("galil.address", &self.galil.address)
     }
 
     /// The IR channels in the order of `model.sensors.ir` (the order of `Observation::ir_volts`).
