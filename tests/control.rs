@@ -37,7 +37,7 @@ fn approach_weights_favour_the_chair_far_away_and_the_arm_near() {
 fn steer_among(points: &[[f64; 2]], goal: f64, commit: Option<Side>) -> Steering {
     let p = FieldParams::default();
     let field = zone_field(points, goal, &p);
-    steer(&field, 600.0, 320.0, 1.0, commit, &p)
+    steer(&field, points, 600.0, 320.0, 1.0, commit, &p)
 }
 
 #[test]

@@ -94,6 +94,7 @@ pub fn run(model: RobotModel, args: &TrialArgs) -> Result<(), CliError> {
         &outcome.report,
         &outcome.weights,
         &outcome.velocities,
+        &outcome.trajectory,
         &outcome.frames,
     )
     .map_err(|e| CliError::Usage {
@@ -188,7 +189,7 @@ pub fn run_batch_cli(model: RobotModel, args: &TrialsArgs) -> Result<(), CliErro
             problem: e.to_string(),
         })?;
         let dir = args.out.join(format!("trial_{i:03}"));
-        let plot_errors = write_trial(&dir, &o.report, &o.weights, &o.velocities, &o.frames)
+        let plot_errors = write_trial(&dir, &o.report, &o.weights, &o.velocities, &o.trajectory, &o.frames)
             .map_err(|e| CliError::Usage {
                 flag: "--out".into(),
                 problem: format!("{}: {e}", dir.display()),

@@ -211,6 +211,7 @@ pub fn approach_step(
     let field = zone_field(input.obstacles_m, goal_heading, &p.field);
     let steering = steer(
         &field,
+        input.obstacles_m,
         k.fx_px,
         e_x_max,
         p.gains.lambda_phi,

@@ -198,9 +198,12 @@ pub fn clearance(free_m: Option<f64>, p: &FieldParams) -> f64 {
 /// zone's image error is floored at half a zone, so the goal's own zone does not win by an
 /// infinite attraction. With `commit` set (the side taken in earlier cycles) only the goal's
 /// zone and the zones on that side are candidates while any of them is free; the commitment
-/// ends when the goal's own zone is chosen.
+/// ends when the goal's own zone is chosen. Without a commitment, when the goal's zone is not
+/// the best, the side is the one with the smaller detour around `obstacles_m` (base_link, m;
+/// see `detour`).
 pub fn steer(
     field: &ZoneField,
+    obstacles_m: &[[f64; 2]],
     px_per_rad: f64,
     e_x_max_px: f64,
     lambda: f64,
@@ -229,7 +232,17 @@ pub fn steer(
             .filter(|i| allowed(*i))
             .max_by(|a, b| weight(*a).total_cmp(&weight(*b)))
     };
-    let committed = commit.and_then(|side| best_of(&|i| side_of(i) != Some(opposite(side))));
+    // Not yet committed, and the goal's own zone not the best: take the side with the smaller
+    // detour. The zones on the two sides are often within a hair of each other (the goal
+    // a few mrad either side of a zone's edge), and a coin flip sent the chair the long way
+    // round a box in 2 of 3 obstacle trials.
+    let side = commit.or_else(|| {
+        let best = best_of(&|_| true)?;
+        (best != field.goal_zone)
+            .then(|| shorter_detour(obstacles_m, goal_heading, p))
+            .flatten()
+    });
+    let committed = side.and_then(|side| best_of(&|i| side_of(i) != Some(opposite(side))));
     let Some(best) = committed.or_else(|| best_of(&|_| true)) else {
         return Steering::Blocked;
     };
@@ -237,6 +250,44 @@ pub fn steer(
         heading_rad: field.heading_rad[best],
         clearance: clearance(field.free_m[best], p),
         side: side_of(best),
+    }
+}
+
+/// Step of the search for a detour (rad, 1 deg).
+const DETOUR_STEP_RAD: f64 = std::f64::consts::PI / 180.0;
+
+/// How far the chair must turn from `goal_heading_rad` (base_link) toward `side` for the
+/// mapped `obstacles_m` (base_link, m) to stop repelling it (their free distance beyond the
+/// influence distance), searched in 1 deg steps up to 80 deg: `None` if no heading on that side
+/// is clear.
+pub fn detour(
+    obstacles_m: &[[f64; 2]],
+    goal_heading_rad: f64,
+    side: Side,
+    p: &FieldParams,
+) -> Option<f64> {
+    let sign = match side {
+        Side::Left => 1.0,
+        Side::Right => -1.0,
+    };
+    let steps = (MAX_DEVIATION_RAD / DETOUR_STEP_RAD).floor() as usize;
+    (0..=steps).map(|k| k as f64 * DETOUR_STEP_RAD).find(|d| {
+        repulsion(
+            free_distance(obstacles_m, goal_heading_rad + sign * d, p),
+            p,
+        ) == 0.0
+    })
+}
+
+/// The side with the smaller detour (Right on a tie); `None` if neither side is clear.
+fn shorter_detour(obstacles_m: &[[f64; 2]], goal_heading_rad: f64, p: &FieldParams) -> Option<Side> {
+    let left = detour(obstacles_m, goal_heading_rad, Side::Left, p);
+    let right = detour(obstacles_m, goal_heading_rad, Side::Right, p);
+    match (left, right) {
+        (Some(l), Some(r)) if l < r => Some(Side::Left),
+        (Some(_), None) => Some(Side::Left),
+        (_, Some(_)) => Some(Side::Right),
+        (None, None) => None,
     }
 }
 

@@ -85,14 +85,27 @@ pub struct VelocityRow {
     pub twist: [f64; 6],
 }
 
-/// Writes `report.json`, `weights.csv`, `velocities.csv`, the frames (`<name>.png`) and the
-/// plots `weights.png` and `velocities.png` into `dir`. A plot that cannot be drawn (no font,
+/// One row of `trajectory.csv`: where the robot really was (ground truth from the simulated
+/// world, never seen by the controller), for judging a path after the fact.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TrajectoryRow {
+    /// Time (s).
+    pub t_s: f64,
+    /// The chair's base_link in the world frame: x (m), y (m), yaw (rad).
+    pub chair: [f64; 3],
+    /// The tool point in the world frame (m).
+    pub tool_m: [f64; 3],
+}
+
+/// Writes `report.json`, `weights.csv`, `velocities.csv`, `trajectory.csv`, the frames
+/// (`<name>.png`) and the plots `weights.png` and `velocities.png` into `dir`. A plot that cannot be drawn (no font,
 /// say) does not fail the write: its error comes back in the list, to be shown as a warning.
 pub fn write_trial(
     dir: &Path,
     report: &TrialReport,
     weights: &[WeightsRow],
     velocities: &[VelocityRow],
+    trajectory: &[TrajectoryRow],
     frames: &[(String, CameraFrame)],
 ) -> std::io::Result<Vec<PlotError>> {
     std::fs::create_dir_all(dir)?;
@@ -124,6 +137,12 @@ pub fn write_trial(
             "{},{},{},{},{},{},{}",
             r.t_s, t[0], t[1], t[2], t[3], t[4], t[5]
         )?;
+    }
+    let mut p = std::fs::File::create(dir.join("trajectory.csv"))?;
+    writeln!(p, "t,chair_x,chair_y,chair_yaw,tool_x,tool_y,tool_z")?;
+    for r in trajectory {
+        let ([x, y, yaw], [tx, ty, tz]) = (r.chair, r.tool_m);
+        writeln!(p, "{},{x},{y},{yaw},{tx},{ty},{tz}", r.t_s)?;
     }
     let plots = [
         plot_weights(&dir.join("weights.png"), weights),

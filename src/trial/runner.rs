@@ -8,7 +8,9 @@ use nalgebra::{Isometry3, Point3, Vector3};
 
 use super::grasp_plan::{grasp_plan, GraspPlanError};
 use super::operator::{project, ScriptedOperator};
-use super::report::{FailureCause, PhaseTime, TrialReport, VelocityRow, WeightsRow};
+use super::report::{
+    FailureCause, PhaseTime, TrajectoryRow, TrialReport, VelocityRow, WeightsRow,
+};
 use crate::backend::sim::scene::{GraspableObject, Scenario};
 use crate::backend::sim::{CameraConfig, SimBackend, SimWorld, CONTROL_PERIOD_S};
 use crate::backend::{Backend, BackendError, CameraFrame, Command, Limiter, LimiterConfig};
@@ -56,6 +58,8 @@ pub struct TrialOutcome {
     pub weights: Vec<WeightsRow>,
     /// velocities.csv rows.
     pub velocities: Vec<VelocityRow>,
+    /// trajectory.csv rows: the ground-truth path, one row per control cycle.
+    pub trajectory: Vec<TrajectoryRow>,
     /// The enrolled goal image, then the camera frame at each phase change, named by phase.
     pub frames: Vec<(String, CameraFrame)>,
 }
@@ -240,6 +244,7 @@ pub fn drive_observed<P: TrialPlant>(
     let mut t = 0.0;
     let mut teleop_s = 0.0;
     let mut last_frame: Option<CameraFrame> = None;
+    let mut trajectory = Vec::new();
     loop {
         let obs = match plant.robot().read() {
             Ok(o) => o,
@@ -341,6 +346,13 @@ pub fn drive_observed<P: TrialPlant>(
             break;
         }
         observe(plant, task.phase(), t);
+        trajectory.push(plant.with_world(|world| TrajectoryRow {
+            t_s: t,
+            chair: world.chair_pose(),
+            tool_m: world
+                .frame_pose(model, "tool")
+                .map_or([f64::NAN; 3], |p| p.translation.vector.into()),
+        }));
         if let Some((link, what)) = plant.with_world(|world| {
             world
                 .robot_contacts()
@@ -426,6 +438,7 @@ pub fn drive_observed<P: TrialPlant>(
         report,
         weights: task.weights_log().to_vec(),
         velocities: task.velocities_log().to_vec(),
+        trajectory,
         frames,
     }
 }
