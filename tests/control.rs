@@ -2,14 +2,15 @@
 
 use nalgebra::{Isometry3, Translation3, Vector3};
 use wmra::control::approach::{
-    approach_step, camera_in_tool, centroid_row_for_grasp_height, ApproachInput, ApproachParams,
+    approach_step, camera_in_tool, centroid_row_for_grasp_height, line_offset, line_up_velocity,
+    ApproachInput, ApproachParams,
 };
 use wmra::control::cartesian::{move_tool_toward, CartesianGains};
 use wmra::control::distance::{distance_from_size, fuse};
 use wmra::control::obstacle_map::{MapParams, ObstacleMap};
 use wmra::control::odometry::{Odometry, Pose2};
 use wmra::control::potential_field::{
-    free_distance, steer, zone_field, FieldParams, Side, Steering,
+    detour, free_distance, steer, zone_field, FieldParams, Side, Steering,
 };
 use wmra::control::weights::{arm_weight, chair_rotation_weight, chair_translation_weight};
 use wmra::kinematics::{system_jacobian, tool_pose, SystemRates};
@@ -82,6 +83,62 @@ fn an_obstacle_ahead_left_steers_the_chair_right_and_it_keeps_to_that_side() {
         Steering::Heading { heading_rad, .. } => assert!(heading_rad > 0.3, "{heading_rad}"),
         Steering::Blocked => panic!("the sides are free"),
     }
+}
+
+#[test]
+fn the_side_is_the_shorter_detour_not_the_zone_that_wins_by_a_hair() {
+    // The regression: a box seen only left of the centre line (the front-left sensor's hits),
+    // the goal 4 mrad to the left. The zones two either side of the goal's were within 1 % of
+    // each other and the left one won: the chair went the long way round the box.
+    let face: Vec<[f64; 2]> = (0..=6).map(|i| [1.0, 0.1 + 0.05 * f64::from(i)]).collect();
+    let p = FieldParams::default();
+    let right = detour(&face, 0.004, Side::Right, &p).unwrap();
+    let left = detour(&face, 0.004, Side::Left, &p).unwrap();
+    assert!(right < left, "right {right} left {left}");
+    match steer_among(&face, 0.004, None) {
+        Steering::Heading { side, .. } => assert_eq!(side, Some(Side::Right)),
+        Steering::Blocked => panic!("the right is free"),
+    }
+}
+
+#[test]
+fn driving_on_past_an_obstacle_beside_the_chair_is_not_blocked() {
+    // The regression: the box's side 0.5 m left of the chair from 0.35 m behind its axle to
+    // 0.16 m ahead, the goal 22 deg to the left. Turning left runs the chair into the box and
+    // turning right by a zone's centre (11 deg) swings its rear into it; straight on is free,
+    // and every zone read blocked.
+    let side: Vec<[f64; 2]> = (0..=10)
+        .map(|i| [-0.35 + 0.051 * f64::from(i), 0.495])
+        .collect();
+    match steer_among(&side, 0.386, None) {
+        Steering::Heading { heading_rad, .. } => {
+            assert!(heading_rad.abs() < 1e-9, "heading {heading_rad}")
+        }
+        Steering::Blocked => panic!("straight on is free"),
+    }
+}
+
+#[test]
+fn the_line_up_backs_off_and_moves_onto_the_approach_line_before_advancing() {
+    let goal = Vector3::new(1.0, 0.0, 0.3);
+    // 0.15 m right of the line, 0.1 m before the goal: back off and move left.
+    let off = Vector3::new(0.9, -0.15, 0.3);
+    assert!((line_offset(&off, &goal, 0.0) + 0.15).abs() < 1e-12);
+    let v = line_up_velocity(&off, &goal, 0.0, 0.4, 0.3);
+    assert!(v.x < 0.0 && v.y > 0.0, "{v:?}");
+    // On the line: straight on toward the goal, nothing sideways.
+    let on = Vector3::new(0.7, 0.0, 0.3);
+    let v = line_up_velocity(&on, &goal, 0.0, 0.4, 0.3);
+    assert!(v.x > 0.0 && v.y.abs() < 1e-12, "{v:?}");
+    // The same along a line at 90 deg.
+    let v = line_up_velocity(
+        &Vector3::new(0.0, -0.3, 0.3),
+        &Vector3::zeros(),
+        1.5707963,
+        0.4,
+        0.3,
+    );
+    assert!(v.y > 0.0 && v.x.abs() < 1e-6, "{v:?}");
 }
 
 #[test]
@@ -182,6 +239,8 @@ fn far_away_the_chair_does_the_driving_and_near_the_arm_does_more() {
             obstacles_m: &[],
             commit: None,
             goal_height_m: 0.27,
+            approach_yaw_rad: None,
+            hold_chair: false,
         };
         approach_step(&m, &input, &ApproachParams::default()).unwrap()
     };

@@ -45,7 +45,15 @@ fn a_trial_on_the_default_scene_succeeds_and_the_same_seed_gives_the_same_report
     assert_eq!(a.report, b.report);
 
     let out = std::env::temp_dir().join(format!("wmra-trial-plots-{}", std::process::id()));
-    let plot_errors = write_trial(&out, &a.report, &a.weights, &a.velocities, &a.trajectory, &a.frames).unwrap();
+    let plot_errors = write_trial(
+        &out,
+        &a.report,
+        &a.weights,
+        &a.velocities,
+        &a.trajectory,
+        &a.frames,
+    )
+    .unwrap();
     assert!(plot_errors.is_empty(), "{plot_errors:?}");
     for (file, height) in [
         ("weights.png", WEIGHTS_HEIGHT_PX),

@@ -189,11 +189,18 @@ pub fn run_batch_cli(model: RobotModel, args: &TrialsArgs) -> Result<(), CliErro
             problem: e.to_string(),
         })?;
         let dir = args.out.join(format!("trial_{i:03}"));
-        let plot_errors = write_trial(&dir, &o.report, &o.weights, &o.velocities, &o.trajectory, &o.frames)
-            .map_err(|e| CliError::Usage {
-                flag: "--out".into(),
-                problem: format!("{}: {e}", dir.display()),
-            })?;
+        let plot_errors = write_trial(
+            &dir,
+            &o.report,
+            &o.weights,
+            &o.velocities,
+            &o.trajectory,
+            &o.frames,
+        )
+        .map_err(|e| CliError::Usage {
+            flag: "--out".into(),
+            problem: format!("{}: {e}", dir.display()),
+        })?;
         warn_plots(&plot_errors);
         reports.push(o.report);
     }

@@ -19,6 +19,15 @@ use crate::model::{CameraIntrinsics, RobotModel, ARM_DOF};
 const VERTICAL_DEAD_BAND: f64 = 0.4;
 /// Largest arm weight while the potential field steers the chair away from the goal.
 const AVOIDANCE_ARM_WEIGHT: f64 = 1.0;
+/// While lining up, the tool keeps this far before the goal's face per metre off the approach
+/// line (a funnel: it backs off before it moves sideways, so the open paddles do not sweep the
+/// goal).
+const LINE_UP_FUNNEL: f64 = 2.0;
+/// Lateral speed of the line-up per metre off the line (1/s).
+const K_LINE_UP: f64 = 1.0;
+/// Near the goal, a tool farther than this off the approach line (m) is lined up by the arm
+/// with the chair held, and the grasp does not begin until it is within it.
+pub const LINE_TOLERANCE_M: f64 = 0.03;
 
 /// Tuning of the approach.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -38,6 +47,14 @@ pub struct ApproachParams {
     pub k_vertical: f64,
     /// Turn rate per radian of pitch or roll away from level (1/s).
     pub k_level: f64,
+    /// Camera-to-goal distance within which the arm alone finishes the approach when every
+    /// zone is blocked (m): near the goal the chair is hemmed in by the goal's own furniture
+    /// and what stands beside it, and the arm can still reach.
+    pub arm_finish_m: f64,
+    /// ... and with the wrist's place at the goal at most this far from the shoulder (m; upper
+    /// arm and forearm are 0.50 + 0.38 m): farther, the arm would finish stretched out, at its
+    /// singularity, with nothing left for the lift.
+    pub arm_finish_reach_m: f64,
     /// The weights' gains (eq. 3.1-3.4).
     pub gains: ApproachGains,
     /// The repulsive field.
@@ -54,6 +71,8 @@ impl Default for ApproachParams {
             max_turn_rad_s: 0.15,
             k_vertical: 0.5,
             k_level: 1.0,
+            arm_finish_m: 0.7,
+            arm_finish_reach_m: 0.8,
             gains: ApproachGains::default(),
             field: FieldParams::default(),
         }
@@ -79,6 +98,13 @@ pub struct ApproachInput<'a> {
     pub commit: Option<Side>,
     /// Height of the goal object (m): the approach holds the paddles at the grasp height.
     pub goal_height_m: f64,
+    /// The approach line's direction in base_link (rad): the bearing the goal was first seen
+    /// at, from the chair, which is the direction its goal image was enrolled from. When the
+    /// arm finishes the approach alone it brings the tool onto the line through the goal
+    /// along it, so the grasp starts from the enrolled view.
+    pub approach_yaw_rad: Option<f64>,
+    /// The chair is held from earlier cycles: the arm finishes the approach alone.
+    pub hold_chair: bool,
 }
 
 /// The paddles close this fraction of the goal's height above its centre (the grasp plan
@@ -116,6 +142,13 @@ pub struct ApproachOutput {
     pub goal_heading_rad: f64,
     /// The zones' headings and repulsions this cycle.
     pub field: ZoneField,
+    /// The arm finishes the approach alone, the chair held: asked for (`hold_chair`), or within
+    /// `arm_finish_m` of the goal with every zone blocked or the tool more than
+    /// `LINE_TOLERANCE_M` off the approach line. The tool lines up on the approach line
+    /// and moves along it (along the line of sight without one).
+    pub arm_finish: bool,
+    /// How far the tool is to the left of the approach line (m), when there is one.
+    pub line_offset_m: Option<f64>,
 }
 
 /// Pose of the camera's optical frame in the `tool` frame, when the camera rides on the last arm
@@ -137,6 +170,33 @@ pub fn level_correction(r: &UnitQuaternion<f64>, gain: f64) -> Vector3<f64> {
     let level = Rotation3::from_matrix_unchecked(Matrix3::from_columns(&[y.cross(&z), y, z]));
     let error = UnitQuaternion::from_rotation_matrix(&level) * r.inverse();
     error.scaled_axis() * gain
+}
+
+/// How far `tool` lies to the left (+) of the line through `goal` along `yaw` (m, rad; any
+/// frame with z up).
+pub fn line_offset(tool: &Vector3<f64>, goal: &Vector3<f64>, yaw: f64) -> f64 {
+    -yaw.sin() * (tool.x - goal.x) + yaw.cos() * (tool.y - goal.y)
+}
+
+/// The tool's horizontal velocity (arm-base frame, m/s) that brings it onto the line through
+/// `goal` (m, arm-base frame) along `yaw` (rad) and then along it toward the goal: sideways at
+/// `K_LINE_UP` per metre off the line, and along the line to a standoff from the goal's face of
+/// `LINE_UP_FUNNEL` times the offset (backing off when nearer), at `k_along` per metre, both
+/// capped at `max_m_s`. `tool` is the tool point and `goal` the point seen on the goal's face.
+pub fn line_up_velocity(
+    tool: &Vector3<f64>,
+    goal: &Vector3<f64>,
+    yaw: f64,
+    k_along: f64,
+    max_m_s: f64,
+) -> Vector2<f64> {
+    let u = Vector2::new(yaw.cos(), yaw.sin());
+    let n = Vector2::new(-u.y, u.x);
+    let off = line_offset(tool, goal, yaw);
+    let before = -Vector2::new(tool.x - goal.x, tool.y - goal.y).dot(&u);
+    let along = (k_along * (before - LINE_UP_FUNNEL * off.abs())).clamp(-max_m_s, max_m_s);
+    let sideways = (-K_LINE_UP * off).clamp(-max_m_s, max_m_s);
+    u * along + n * sideways
 }
 
 /// An angle wrapped into (-pi, pi] (rad).
@@ -218,6 +278,25 @@ pub fn approach_step(
         input.commit,
         &p.field,
     );
+    let z = input.distance_m;
+    let blocked = matches!(steering, Steering::Blocked);
+    let tool = tool_pose.translation.vector;
+    let goal = cam.translation.vector + ray * z;
+    let line_offset_m = input
+        .approach_yaw_rad
+        .map(|yaw| line_offset(&tool, &goal, yaw));
+    // The wrist must reach the goal less the wrist-to-tool length along the approach.
+    let frames = arm_frames(&model.arm, input.q);
+    let toward = input.approach_yaw_rad.unwrap_or(sight_heading);
+    let wrist_to_tool =
+        (frames.tool.translation.vector - frames.links[5].translation.vector).norm();
+    let wrist_goal = goal - Vector3::new(toward.cos(), toward.sin(), 0.0) * wrist_to_tool;
+    let within_reach =
+        (wrist_goal - frames.links[1].translation.vector).norm() <= p.arm_finish_reach_m;
+    let arm_finish = input.hold_chair
+        || (z <= p.arm_finish_m
+            && within_reach
+            && (blocked || line_offset_m.is_some_and(|o| o.abs() > LINE_TOLERANCE_M)));
     let (heading, chosen_clearance) = match steering {
         Steering::Heading {
             heading_rad,
@@ -233,7 +312,6 @@ pub fn approach_step(
     // The chair moves along its own x while it turns onto the chosen heading: it also slows
     // for what is ahead of it now.
     let ahead = clearance(free_distance(input.obstacles_m, 0.0, &p.field), &p.field);
-    let z = input.distance_m;
     let speed = (p.k_distance * (z - p.grasp_distance_m)).clamp(0.0, p.max_speed_m_s)
         * chosen_clearance.min(ahead);
     // Vertical centring holds the goal's centroid at the row that puts the paddles at the grasp
@@ -252,7 +330,12 @@ pub fn approach_step(
     // The chair turns toward the chosen heading (the goal's, or a free zone's) while the
     // camera keeps turning toward the goal: the arm makes up the difference, so steering around
     // an obstacle does not lose the track.
-    let (chair_turn, camera_turn) = if matches!(steering, Steering::Blocked) {
+    let (chair_turn, camera_turn) = if arm_finish {
+        (
+            0.0,
+            p.k_heading * wrap_angle(sight_heading - camera_heading),
+        )
+    } else if blocked {
         (0.0, 0.0)
     } else {
         (
@@ -264,9 +347,24 @@ pub fn approach_step(
     // tool (eq. 2.1, 2.4-2.6), with the vertical centring only the arm can do and the camera's
     // own turn: far away the cheap chair delivers it, near the goal the arm takes over as its
     // weights fall (eq. 3.1, 3.4).
-    let tool = tool_pose.translation.vector;
-    let mut twist = chair_columns(&model.chair, tool.x, tool.y, 0.0)
-        * Vector2::new(speed * heading.cos(), chair_turn);
+    let mut twist = if arm_finish {
+        // The chair holds; the tool lines up on the approach line and moves along it (or,
+        // without one, along the horizontal line of sight).
+        let speed = (p.k_distance * (z - p.grasp_distance_m)).clamp(0.0, p.max_speed_m_s);
+        let v = match input.approach_yaw_rad {
+            Some(yaw) => line_up_velocity(&tool, &goal, yaw, p.k_distance, p.max_speed_m_s),
+            None => {
+                Vector2::new(ray.x, ray.y)
+                    .try_normalize(1e-9)
+                    .unwrap_or_default()
+                    * speed
+            }
+        };
+        Twist::new(v.x, v.y, 0.0, 0.0, 0.0, 0.0)
+    } else {
+        chair_columns(&model.chair, tool.x, tool.y, 0.0)
+            * Vector2::new(speed * heading.cos(), chair_turn)
+    };
     twist[2] += vertical;
     // Keep the camera level (pitch and roll back to zero): without this feedback the velocity
     // errors of a long approach add up and the camera ends up looking at the floor.
@@ -288,7 +386,16 @@ pub fn approach_step(
         // chair heads elsewhere (otherwise the track is lost, thesis 3.4).
         w_arm = w_arm.min(AVOIDANCE_ARM_WEIGHT);
     }
-    let rates: [f64; 9] = if toward_goal {
+    let rates: [f64; 9] = if arm_finish {
+        let sol = solve_wln(
+            model,
+            input.q,
+            &twist,
+            &UserWeights::arm_only(),
+            &SrParams::default(),
+        );
+        std::array::from_fn(|i| if i < ARM_DOF { sol.rates[i] } else { 0.0 })
+    } else if toward_goal {
         let user = UserWeights {
             arm: [w_arm; ARM_DOF],
             chair_linear: w_x,
@@ -306,5 +413,7 @@ pub fn approach_step(
         steering,
         goal_heading_rad: goal_heading,
         field,
+        arm_finish,
+        line_offset_m,
     })
 }

@@ -84,10 +84,11 @@ impl FieldParams {
     }
 }
 
-/// Centre heading of zone `i` in base_link (rad), zone 0 rightmost.
-pub fn zone_heading(i: usize) -> f64 {
+/// The headings zone `i` spans in base_link (rad, low to high), zone 0 rightmost.
+pub fn zone_bounds(i: usize) -> (f64, f64) {
     let width = 2.0 * SECTOR_HALF_RAD / ZONES as f64;
-    -SECTOR_HALF_RAD + width * (i as f64 + 0.5)
+    let lo = -SECTOR_HALF_RAD + width * i as f64;
+    (lo, lo + width)
 }
 
 /// The zone that contains `heading_rad` (base_link), clamped to the outermost zones.
@@ -136,8 +137,10 @@ pub enum Side {
 /// The field of one control cycle: the heading each zone stands for and its repulsion.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ZoneField {
-    /// The heading of each zone (rad, base_link): its centre, or the goal's own heading for
-    /// the zone the goal lies in.
+    /// The heading of each zone (rad, base_link): the one nearest the goal's within the zone,
+    /// which is the goal's own heading for the zone it lies in and the near edge for the
+    /// others (a zone's centre, 11 deg in, made the chair turn its rear into an obstacle
+    /// beside it when driving straight on was free).
     pub heading_rad: [f64; ZONES],
     /// Free distance along each heading (m); `None` with nothing in the way.
     pub free_m: [Option<f64>; ZONES],
@@ -152,11 +155,8 @@ pub struct ZoneField {
 pub fn zone_field(obstacles_m: &[[f64; 2]], goal_heading_rad: f64, p: &FieldParams) -> ZoneField {
     let goal_zone = zone_of(goal_heading_rad);
     let heading_rad: [f64; ZONES] = std::array::from_fn(|i| {
-        if i == goal_zone {
-            goal_heading_rad
-        } else {
-            zone_heading(i)
-        }
+        let (lo, hi) = zone_bounds(i);
+        goal_heading_rad.clamp(lo, hi)
     });
     let free_m = heading_rad.map(|h| free_distance(obstacles_m, h, p));
     ZoneField {
@@ -280,7 +280,11 @@ pub fn detour(
 }
 
 /// The side with the smaller detour (Right on a tie); `None` if neither side is clear.
-fn shorter_detour(obstacles_m: &[[f64; 2]], goal_heading_rad: f64, p: &FieldParams) -> Option<Side> {
+fn shorter_detour(
+    obstacles_m: &[[f64; 2]],
+    goal_heading_rad: f64,
+    p: &FieldParams,
+) -> Option<Side> {
     let left = detour(obstacles_m, goal_heading_rad, Side::Left, p);
     let right = detour(obstacles_m, goal_heading_rad, Side::Right, p);
     match (left, right) {

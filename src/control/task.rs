@@ -4,7 +4,9 @@
 
 use nalgebra::{Isometry3, Translation3, Vector3};
 
-use super::approach::{approach_step, camera_in_tool, ApproachInput, ApproachParams};
+use super::approach::{
+    approach_step, camera_in_tool, ApproachInput, ApproachParams, LINE_TOLERANCE_M,
+};
 use super::cartesian::{move_tool_toward, CartesianGains};
 use super::distance::{distance_from_ellipse, DistanceEstimator, DistanceMode};
 use super::obstacle_map::{MapParams, ObstacleMap};
@@ -105,6 +107,11 @@ pub struct TaskConfig {
 
 /// Lift height above the grasp (m).
 const LIFT_M: f64 = 0.10;
+/// After the lift the tool draws back this far along its horizontal approach axis before it
+/// heads for the delivery pose (m), so the held object clears the table's edge and what stands
+/// beside the goal. Going straight from the lift to the delivery pose, the held cereal box swept
+/// the bottle beside it off the table when the chair was parked at an angle.
+const RETRACT_M: f64 = 0.25;
 /// The delivery counts as reached within this distance (m).
 const DELIVERY_TOLERANCE_M: f64 = 0.02;
 /// Grasp phase: halt after this long without enough SIFT matches (s).
@@ -175,9 +182,17 @@ pub struct TaskMachine {
     obstacles: ObstacleMap,
     /// The side of the goal an obstacle is being passed on.
     side: Option<Side>,
+    /// The approach line's direction in the odometry frame (rad): the goal's bearing from the
+    /// chair on the first approach cycle. Kept across re-selections: the goal image stays the
+    /// one enrolled from that direction.
+    approach_yaw_rad: Option<f64>,
+    /// The arm finishes the approach alone (set by the approach, cleared by a selection).
+    hold_chair: bool,
     last_opening_m: f64,
     phase_start_t: f64,
     lift_target: Option<Isometry3<f64>>,
+    /// The lift's second waypoint, drawn back from the first (set once the first is reached).
+    retract_target: Option<Isometry3<f64>>,
     weights: Vec<WeightsRow>,
     velocities: Vec<VelocityRow>,
 }
@@ -241,6 +256,8 @@ impl TaskMachine {
             frame_intrinsics: None,
             distance,
             initial_distance_m: None,
+            approach_yaw_rad: None,
+            hold_chair: false,
             ibvs: IbvsController::default().with_axes(LEVEL_GRASP_AXES),
             grasp_twist: None,
             last_match_t: 0.0,
@@ -256,6 +273,7 @@ impl TaskMachine {
             last_opening_m: f64::INFINITY,
             phase_start_t: 0.0,
             lift_target: None,
+            retract_target: None,
             weights: Vec::new(),
             velocities: Vec::new(),
         })
@@ -318,6 +336,7 @@ impl TaskMachine {
         self.centroid_px = Some([click.0, click.1]);
         self.distance.reset();
         self.initial_distance_m = None;
+        self.hold_chair = false;
         self.ibvs.reset();
         self.enter(frame.t_s, Phase::Approach);
         Ok(())
@@ -446,10 +465,6 @@ impl TaskMachine {
         let z = self.distance.estimate_m().unwrap_or(2.5);
         let z_initial = *self.initial_distance_m.get_or_insert(z);
         let centred = (centroid[0] - k.cx_px).abs() < CENTRED_FRACTION * f64::from(k.width_px);
-        if z < self.config.approach.grasp_distance_m && centred {
-            self.begin_grasp(obs.t_s);
-            return Command::stop();
-        }
         let obstacles = self
             .obstacles
             .points_in_chair(obs.t_s, &self.odometry.pose());
@@ -462,6 +477,10 @@ impl TaskMachine {
             obstacles_m: &obstacles,
             commit: self.side,
             goal_height_m: self.config.goal_height_m,
+            approach_yaw_rad: self
+                .approach_yaw_rad
+                .map(|yaw| yaw - self.odometry.pose().yaw_rad),
+            hold_chair: self.hold_chair,
         };
         let Some(out) = approach_step(model, &input, &self.config.approach) else {
             return Command::stop();
@@ -474,13 +493,32 @@ impl TaskMachine {
             goal_heading_rad = out.goal_heading_rad,
             repulsion = ?out.field.repulsion.map(|r| (r * 10.0).round() / 10.0),
             steering = ?out.steering,
+            line_offset_m = ?out.line_offset_m,
+            arm_finish = out.arm_finish,
             "approach"
         );
+        if matches!(out.steering, Steering::Blocked) {
+            tracing::trace!(points = ?obstacles, "blocked by");
+        }
+        self.approach_yaw_rad
+            .get_or_insert(self.odometry.pose().yaw_rad + out.goal_heading_rad);
+        // The grasp takes over at the threshold distance with the goal centred, and, once the
+        // arm is lining the tool up on the approach line, only when it is on it.
+        let on_line = !out.arm_finish
+            || out
+                .line_offset_m
+                .is_none_or(|o| o.abs() <= LINE_TOLERANCE_M);
+        if z < self.config.approach.grasp_distance_m && centred && on_line {
+            self.begin_grasp(obs.t_s);
+            return Command::stop();
+        }
+        self.hold_chair |= out.arm_finish;
         match out.steering {
-            Steering::Blocked => {
+            Steering::Blocked if !out.arm_finish => {
                 self.enter(obs.t_s, Phase::Halted(HaltReason::Blocked));
                 return Command::stop();
             }
+            Steering::Blocked => {}
             Steering::Heading { side, .. } => self.side = side,
         }
         self.weights.push(WeightsRow {
@@ -617,6 +655,7 @@ impl TaskMachine {
                 return Command::stop();
             }
             let tool = tool_pose(&model.arm, &obs.arm_q_rad);
+            self.retract_target = None;
             self.lift_target = Some(Isometry3::from_parts(
                 Translation3::from(tool.translation.vector + Vector3::z() * LIFT_M),
                 tool.rotation,
@@ -665,7 +704,20 @@ impl TaskMachine {
         };
         let (command, error) = self.hold_and_move(model, obs, &target);
         if error < 0.01 {
-            self.enter(obs.t_s, Phase::Deliver);
+            match self.retract_target {
+                None => {
+                    let back = target.rotation * Vector3::z();
+                    let back = Vector3::new(back.x, back.y, 0.0)
+                        .try_normalize(1e-9)
+                        .unwrap_or_default();
+                    self.retract_target = Some(Isometry3::from_parts(
+                        Translation3::from(target.translation.vector - back * RETRACT_M),
+                        target.rotation,
+                    ));
+                    self.lift_target = self.retract_target;
+                }
+                Some(_) => self.enter(obs.t_s, Phase::Deliver),
+            }
         }
         command
     }

@@ -8,9 +8,7 @@ use nalgebra::{Isometry3, Point3, Vector3};
 
 use super::grasp_plan::{grasp_plan, GraspPlanError};
 use super::operator::{project, ScriptedOperator};
-use super::report::{
-    FailureCause, PhaseTime, TrajectoryRow, TrialReport, VelocityRow, WeightsRow,
-};
+use super::report::{FailureCause, PhaseTime, TrajectoryRow, TrialReport, VelocityRow, WeightsRow};
 use crate::backend::sim::scene::{GraspableObject, Scenario};
 use crate::backend::sim::{CameraConfig, SimBackend, SimWorld, CONTROL_PERIOD_S};
 use crate::backend::{Backend, BackendError, CameraFrame, Command, Limiter, LimiterConfig};
@@ -346,12 +344,14 @@ pub fn drive_observed<P: TrialPlant>(
             break;
         }
         observe(plant, task.phase(), t);
-        trajectory.push(plant.with_world(|world| TrajectoryRow {
-            t_s: t,
-            chair: world.chair_pose(),
-            tool_m: world
-                .frame_pose(model, "tool")
-                .map_or([f64::NAN; 3], |p| p.translation.vector.into()),
+        trajectory.push(plant.with_world(|world| {
+            TrajectoryRow {
+                t_s: t,
+                chair: world.chair_pose(),
+                tool_m: world
+                    .frame_pose(model, "tool")
+                    .map_or([f64::NAN; 3], |p| p.translation.vector.into()),
+            }
         }));
         if let Some((link, what)) = plant.with_world(|world| {
             world
