@@ -28,6 +28,10 @@ const K_LINE_UP: f64 = 1.0;
 /// Near the goal, a tool farther than this off the approach line (m) is lined up by the arm
 /// with the chair held, and the grasp does not begin until it is within it.
 pub const LINE_TOLERANCE_M: f64 = 0.03;
+/// ... but only up to this far off (m): lining up from 0.37 m off, beside a box, swung the
+/// camera so far that the apparent-size cue failed and the track was lost (obstacle scene).
+/// Farther off, the approach goes on along the line of sight.
+const LINE_UP_MAX_M: f64 = 0.15;
 
 /// Tuning of the approach.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -149,6 +153,9 @@ pub struct ApproachOutput {
     pub arm_finish: bool,
     /// How far the tool is to the left of the approach line (m), when there is one.
     pub line_offset_m: Option<f64>,
+    /// The grasp may begin as far as the approach line goes: the arm is not lining the tool
+    /// up, or the tool is within `LINE_TOLERANCE_M` of the line.
+    pub on_line: bool,
 }
 
 /// Pose of the camera's optical frame in the `tool` frame, when the camera rides on the last arm
@@ -293,10 +300,11 @@ pub fn approach_step(
     let wrist_goal = goal - Vector3::new(toward.cos(), toward.sin(), 0.0) * wrist_to_tool;
     let within_reach =
         (wrist_goal - frames.links[1].translation.vector).norm() <= p.arm_finish_reach_m;
+    let line_up = line_offset_m.filter(|o| o.abs() <= LINE_UP_MAX_M);
     let arm_finish = input.hold_chair
         || (z <= p.arm_finish_m
             && within_reach
-            && (blocked || line_offset_m.is_some_and(|o| o.abs() > LINE_TOLERANCE_M)));
+            && (blocked || line_up.is_some_and(|o| o.abs() > LINE_TOLERANCE_M)));
     let (heading, chosen_clearance) = match steering {
         Steering::Heading {
             heading_rad,
@@ -351,7 +359,7 @@ pub fn approach_step(
         // The chair holds; the tool lines up on the approach line and moves along it (or,
         // without one, along the horizontal line of sight).
         let speed = (p.k_distance * (z - p.grasp_distance_m)).clamp(0.0, p.max_speed_m_s);
-        let v = match input.approach_yaw_rad {
+        let v = match input.approach_yaw_rad.filter(|_| line_up.is_some()) {
             Some(yaw) => line_up_velocity(&tool, &goal, yaw, p.k_distance, p.max_speed_m_s),
             None => {
                 Vector2::new(ray.x, ray.y)
@@ -415,5 +423,6 @@ pub fn approach_step(
         field,
         arm_finish,
         line_offset_m,
+        on_line: !arm_finish || line_up.is_none_or(|o| o.abs() <= LINE_TOLERANCE_M),
     })
 }

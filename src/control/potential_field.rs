@@ -84,11 +84,10 @@ impl FieldParams {
     }
 }
 
-/// The headings zone `i` spans in base_link (rad, low to high), zone 0 rightmost.
-pub fn zone_bounds(i: usize) -> (f64, f64) {
+/// Centre heading of zone `i` in base_link (rad), zone 0 rightmost.
+pub fn zone_heading(i: usize) -> f64 {
     let width = 2.0 * SECTOR_HALF_RAD / ZONES as f64;
-    let lo = -SECTOR_HALF_RAD + width * i as f64;
-    (lo, lo + width)
+    -SECTOR_HALF_RAD + width * (i as f64 + 0.5)
 }
 
 /// The zone that contains `heading_rad` (base_link), clamped to the outermost zones.
@@ -137,10 +136,8 @@ pub enum Side {
 /// The field of one control cycle: the heading each zone stands for and its repulsion.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ZoneField {
-    /// The heading of each zone (rad, base_link): the one nearest the goal's within the zone,
-    /// which is the goal's own heading for the zone it lies in and the near edge for the
-    /// others (a zone's centre, 11 deg in, made the chair turn its rear into an obstacle
-    /// beside it when driving straight on was free).
+    /// The heading of each zone (rad, base_link): its centre, or the goal's own heading for
+    /// the zone the goal lies in.
     pub heading_rad: [f64; ZONES],
     /// Free distance along each heading (m); `None` with nothing in the way.
     pub free_m: [Option<f64>; ZONES],
@@ -155,8 +152,11 @@ pub struct ZoneField {
 pub fn zone_field(obstacles_m: &[[f64; 2]], goal_heading_rad: f64, p: &FieldParams) -> ZoneField {
     let goal_zone = zone_of(goal_heading_rad);
     let heading_rad: [f64; ZONES] = std::array::from_fn(|i| {
-        let (lo, hi) = zone_bounds(i);
-        goal_heading_rad.clamp(lo, hi)
+        if i == goal_zone {
+            goal_heading_rad
+        } else {
+            zone_heading(i)
+        }
     });
     let free_m = heading_rad.map(|h| free_distance(obstacles_m, h, p));
     ZoneField {

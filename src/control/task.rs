@@ -4,9 +4,7 @@
 
 use nalgebra::{Isometry3, Translation3, Vector3};
 
-use super::approach::{
-    approach_step, camera_in_tool, ApproachInput, ApproachParams, LINE_TOLERANCE_M,
-};
+use super::approach::{approach_step, camera_in_tool, ApproachInput, ApproachParams};
 use super::cartesian::{move_tool_toward, CartesianGains};
 use super::distance::{distance_from_ellipse, DistanceEstimator, DistanceMode};
 use super::obstacle_map::{MapParams, ObstacleMap};
@@ -502,13 +500,9 @@ impl TaskMachine {
         }
         self.approach_yaw_rad
             .get_or_insert(self.odometry.pose().yaw_rad + out.goal_heading_rad);
-        // The grasp takes over at the threshold distance with the goal centred, and, once the
-        // arm is lining the tool up on the approach line, only when it is on it.
-        let on_line = !out.arm_finish
-            || out
-                .line_offset_m
-                .is_none_or(|o| o.abs() <= LINE_TOLERANCE_M);
-        if z < self.config.approach.grasp_distance_m && centred && on_line {
+        // The grasp takes over at the threshold distance with the goal centred, and, while the
+        // arm is lining the tool up on the approach line, only once it is on it.
+        if z < self.config.approach.grasp_distance_m && centred && out.on_line {
             self.begin_grasp(obs.t_s);
             return Command::stop();
         }
