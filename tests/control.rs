@@ -134,7 +134,7 @@ fn the_line_up_backs_off_and_moves_onto_the_approach_line_before_advancing() {
     let v = line_up_velocity(
         &Vector3::new(0.0, -0.3, 0.3),
         &Vector3::zeros(),
-        1.5707963,
+        std::f64::consts::FRAC_PI_2,
         0.4,
         0.3,
     );
