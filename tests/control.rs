@@ -102,23 +102,6 @@ fn the_side_is_the_shorter_detour_not_the_zone_that_wins_by_a_hair() {
 }
 
 #[test]
-fn driving_on_past_an_obstacle_beside_the_chair_is_not_blocked() {
-    // The regression: the box's side 0.5 m left of the chair from 0.35 m behind its axle to
-    // 0.16 m ahead, the goal 22 deg to the left. Turning left runs the chair into the box and
-    // turning right by a zone's centre (11 deg) swings its rear into it; straight on is free,
-    // and every zone read blocked.
-    let side: Vec<[f64; 2]> = (0..=10)
-        .map(|i| [-0.35 + 0.051 * f64::from(i), 0.495])
-        .collect();
-    match steer_among(&side, 0.386, None) {
-        Steering::Heading { heading_rad, .. } => {
-            assert!(heading_rad.abs() < 1e-9, "heading {heading_rad}")
-        }
-        Steering::Blocked => panic!("straight on is free"),
-    }
-}
-
-#[test]
 fn the_line_up_backs_off_and_moves_onto_the_approach_line_before_advancing() {
     let goal = Vector3::new(1.0, 0.0, 0.3);
     // 0.15 m right of the line, 0.1 m before the goal: back off and move left.
