@@ -19,6 +19,9 @@ use crate::model::{CameraIntrinsics, RobotModel, ARM_DOF};
 const VERTICAL_DEAD_BAND: f64 = 0.4;
 /// Largest arm weight while the potential field steers the chair away from the goal.
 const AVOIDANCE_ARM_WEIGHT: f64 = 1.0;
+/// While the potential field steers the chair away from the goal, the arm keeps the camera at
+/// least about this far from it (m).
+const AVOIDANCE_HOLD_M: f64 = 0.8;
 /// While lining up, the tool keeps this far before the goal's face per metre off the approach
 /// line (a funnel: it backs off before it moves sideways, so the open paddles do not sweep the
 /// goal).
@@ -219,20 +222,29 @@ fn wrap_angle(a: f64) -> f64 {
 /// task twist's turn less the chair's (the chair's turn carries the arm base with it), and does
 /// the vertical centring and levelling. Left to the weighted solution,
 /// a cheap chair rotation (eq. 3.5 frees w_phi) would take the camera's turn and the chair
-/// would turn back toward the obstacle. Returns the 9 rates.
+/// would turn back toward the obstacle. Within `AVOIDANCE_HOLD_M` of the goal the arm also
+/// draws the tool back along `sight` (the horizontal line of sight, arm-base frame) at
+/// `k_back` per metre inside it: the tool rides a metre ahead of the chair, and as the chair
+/// turned back toward the goal past the obstacle it swept the open paddles through the bottle
+/// beside the goal. Returns the 9 rates.
+#[allow(clippy::too_many_arguments)]
 fn avoidance_rates(
     model: &RobotModel,
     q: &[f64; ARM_DOF],
     task: &Twist,
     v: f64,
     omega: f64,
+    z_m: f64,
+    sight: &Vector2<f64>,
+    k_back: f64,
 ) -> [f64; 9] {
     let frames = arm_frames(&model.arm, q);
     let arm_turn = task[5] - omega;
     let r = frames.tool.translation.vector - frames.links[2].translation.vector;
+    let back = sight * (-k_back * (AVOIDANCE_HOLD_M - z_m).max(0.0));
     let arm_twist = Twist::new(
-        -arm_turn * r.y,
-        arm_turn * r.x,
+        -arm_turn * r.y + back.x,
+        arm_turn * r.x + back.y,
         task[2],
         task[3],
         task[4],
@@ -412,7 +424,19 @@ pub fn approach_step(
         let sol = solve_wln(model, input.q, &twist, &user, &SrParams::default());
         std::array::from_fn(|i| sol.rates[i])
     } else {
-        avoidance_rates(model, input.q, &twist, speed * heading.cos(), chair_turn)
+        let sight = Vector2::new(ray.x, ray.y)
+            .try_normalize(1e-9)
+            .unwrap_or_default();
+        avoidance_rates(
+            model,
+            input.q,
+            &twist,
+            speed * heading.cos(),
+            chair_turn,
+            z,
+            &sight,
+            p.k_distance,
+        )
     };
     Some(ApproachOutput {
         rates,
