@@ -265,6 +265,59 @@ fn far_away_the_chair_does_the_driving_and_near_the_arm_does_more() {
 }
 
 #[test]
+fn while_avoiding_near_the_goal_the_arm_draws_the_tool_back() {
+    // The regression: passing the box, the chair turned back toward the goal with the tool a
+    // metre ahead, and the open paddles swept the bottle beside the goal (7 of 12 obstacle
+    // trials). Within 0.8 m of the goal the arm now draws the tool back along the sight line.
+    let m = RobotModel::load_default().unwrap();
+    let q = START_Q_DEG.map(f64::to_radians);
+    let k = m.sensors.camera("camera_optical").unwrap().intrinsics;
+    let sight_above_tool = -camera_in_tool(&m).unwrap().translation.y;
+    // A box face 0.3 m ahead of the footrest across the centre line: the chair steers aside.
+    let face: Vec<[f64; 2]> = (-2..=10).map(|i| [0.95, 0.05 * f64::from(i)]).collect();
+    let j = system_jacobian(&m, &q, 0.0);
+    let forward = tool_pose(&m.arm, &q).rotation * Vector3::z();
+    let arm_along_sight = |z: f64| {
+        let input = ApproachInput {
+            q: &q,
+            centroid_px: [
+                k.cx_px,
+                centroid_row_for_grasp_height(&k, sight_above_tool, 0.27, z),
+            ],
+            intrinsics: &k,
+            distance_m: z,
+            initial_distance_m: 2.0,
+            obstacles_m: &face,
+            commit: None,
+            goal_height_m: 0.27,
+            approach_yaw_rad: None,
+            hold_chair: false,
+        };
+        let out = approach_step(&m, &input, &ApproachParams::default()).unwrap();
+        assert!(
+            matches!(out.steering, Steering::Heading { side: Some(_), .. }),
+            "{:?}",
+            out.steering
+        );
+        let mut arm = out.rates;
+        arm[7] = 0.0;
+        arm[8] = 0.0;
+        let v = j * SystemRates::from_column_slice(&arm);
+        Vector3::new(v[0], v[1], 0.0).dot(&Vector3::new(forward.x, forward.y, 0.0).normalize())
+    };
+    let near = arm_along_sight(0.5);
+    let far = arm_along_sight(1.2);
+    assert!(
+        near < -0.05,
+        "near: the arm moves the tool {near} m/s along the sight"
+    );
+    assert!(
+        far > -0.02,
+        "far: the arm moves the tool {far} m/s along the sight"
+    );
+}
+
+#[test]
 fn cartesian_move_reaches_its_target() {
     let m = RobotModel::load_default().unwrap();
     let mut q = START_Q_DEG.map(f64::to_radians);
