@@ -54,9 +54,10 @@ pub struct ApproachParams {
     pub k_vertical: f64,
     /// Turn rate per radian of pitch or roll away from level (1/s).
     pub k_level: f64,
-    /// Camera-to-goal distance within which the arm alone finishes the approach when every
-    /// zone is blocked (m): near the goal the chair is hemmed in by the goal's own furniture
-    /// and what stands beside it, and the arm can still reach.
+    /// Camera-to-goal distance within which the arm alone finishes the approach, the chair held,
+    /// when every zone is blocked or the tool is off the approach line (m): near the goal the
+    /// chair is hemmed in by the goal's own furniture and what stands beside it, and the arm
+    /// can still reach.
     pub arm_finish_m: f64,
     /// ... and with the wrist's place at the goal at most this far from the shoulder (m; upper
     /// arm and forearm are 0.50 + 0.38 m): farther, the arm would finish stretched out, at its
@@ -209,6 +210,15 @@ pub fn line_up_velocity(
     u * along + n * sideways
 }
 
+/// While avoiding, the tool's velocity (m/s, horizontal, arm-base frame) back along the line
+/// of sight `sight` (any length) within `AVOIDANCE_HOLD_M` of the goal, `k` per metre inside
+/// it, `z_m` being the camera-to-goal distance: the tool rides a metre ahead of the chair, and
+/// as the chair turned back toward the goal past the box it swept the open paddles through the
+/// bottle beside the goal (7 of 12 obstacle trials).
+fn draw_back(sight: &Vector2<f64>, z_m: f64, k: f64) -> Vector2<f64> {
+    sight.try_normalize(1e-9).unwrap_or_default() * (-k * (AVOIDANCE_HOLD_M - z_m).max(0.0))
+}
+
 /// An angle wrapped into (-pi, pi] (rad).
 fn wrap_angle(a: f64) -> f64 {
     let two_pi = 2.0 * std::f64::consts::PI;
@@ -222,26 +232,19 @@ fn wrap_angle(a: f64) -> f64 {
 /// task twist's turn less the chair's (the chair's turn carries the arm base with it), and does
 /// the vertical centring and levelling. Left to the weighted solution,
 /// a cheap chair rotation (eq. 3.5 frees w_phi) would take the camera's turn and the chair
-/// would turn back toward the obstacle. Within `AVOIDANCE_HOLD_M` of the goal the arm also
-/// draws the tool back along `sight` (the horizontal line of sight, arm-base frame) at
-/// `k_back` per metre inside it: the tool rides a metre ahead of the chair, and as the chair
-/// turned back toward the goal past the obstacle it swept the open paddles through the bottle
-/// beside the goal. Returns the 9 rates.
-#[allow(clippy::too_many_arguments)]
+/// would turn back toward the obstacle. `back` (m/s, horizontal, arm-base frame) is added to
+/// the tool's velocity: see `draw_back`. Returns the 9 rates.
 fn avoidance_rates(
     model: &RobotModel,
     q: &[f64; ARM_DOF],
     task: &Twist,
     v: f64,
     omega: f64,
-    z_m: f64,
-    sight: &Vector2<f64>,
-    k_back: f64,
+    back: &Vector2<f64>,
 ) -> [f64; 9] {
     let frames = arm_frames(&model.arm, q);
     let arm_turn = task[5] - omega;
     let r = frames.tool.translation.vector - frames.links[2].translation.vector;
-    let back = sight * (-k_back * (AVOIDANCE_HOLD_M - z_m).max(0.0));
     let arm_twist = Twist::new(
         -arm_turn * r.y + back.x,
         arm_turn * r.x + back.y,
@@ -424,18 +427,14 @@ pub fn approach_step(
         let sol = solve_wln(model, input.q, &twist, &user, &SrParams::default());
         std::array::from_fn(|i| sol.rates[i])
     } else {
-        let sight = Vector2::new(ray.x, ray.y)
-            .try_normalize(1e-9)
-            .unwrap_or_default();
+        let back = draw_back(&Vector2::new(ray.x, ray.y), z, p.k_distance);
         avoidance_rates(
             model,
             input.q,
             &twist,
             speed * heading.cos(),
             chair_turn,
-            z,
-            &sight,
-            p.k_distance,
+            &back,
         )
     };
     Some(ApproachOutput {
