@@ -199,6 +199,30 @@ position_m = [2.0, 0.0, 0.0]
 }
 
 #[test]
+fn render_without_xdg_runtime_dir_prints_no_window_system_error() {
+    // Fixed bug: without XDG_RUNTIME_DIR (CI, containers) every render printed Mesa's
+    // "XDG_RUNTIME_DIR is invalid or not set" twice, which read like a renderer failure.
+    let dir = std::env::temp_dir().join(format!("wmra-cli-xdg-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_wmra"))
+        .env_remove("XDG_RUNTIME_DIR")
+        .args([
+            "render",
+            "--width",
+            "64",
+            "--height",
+            "48",
+            "--out",
+            dir.join("frame.png").to_str().unwrap(),
+        ])
+        .output()
+        .expect("binary runs");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(!err.contains("XDG_RUNTIME_DIR"), "{err}");
+}
+
+#[test]
 fn render_writes_a_colour_and_a_depth_png_of_the_requested_size() {
     let dir = std::env::temp_dir().join(format!("wmra-cli-render-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
