@@ -3,7 +3,7 @@
 use nalgebra::{Isometry3, Translation3, Vector3};
 use wmra::control::approach::{
     approach_step, camera_in_tool, centroid_row_for_grasp_height, line_offset, line_up_velocity,
-    ApproachInput, ApproachParams,
+    ApproachInput, ApproachOutput, ApproachParams,
 };
 use wmra::control::cartesian::{move_tool_toward, CartesianGains};
 use wmra::control::distance::{distance_from_size, fuse};
@@ -203,30 +203,44 @@ fn fusion_drops_a_fold_back_reading_trusts_a_nearer_one_and_blends_agreeing_ones
     assert_eq!(distance_from_size(600.0, 0.19, 114.0), Some(1.0));
 }
 
+/// One approach cycle at arm angles `q` with a 0.27 m tall goal `u_offset_px` right of the
+/// image centre, at the row where the approach holds it (the paddles at the grasp height),
+/// `z_m` away (first seen `z_initial_m` away), with `obstacles_m` mapped (base_link, m).
+fn approach_at(
+    m: &RobotModel,
+    q: &[f64; 7],
+    u_offset_px: f64,
+    z_m: f64,
+    z_initial_m: f64,
+    obstacles_m: &[[f64; 2]],
+) -> ApproachOutput {
+    let k = m.sensors.camera("camera_optical").unwrap().intrinsics;
+    let sight_above_tool = -camera_in_tool(m).unwrap().translation.y;
+    let input = ApproachInput {
+        q,
+        centroid_px: [
+            k.cx_px + u_offset_px,
+            centroid_row_for_grasp_height(&k, sight_above_tool, 0.27, z_m),
+        ],
+        intrinsics: &k,
+        distance_m: z_m,
+        initial_distance_m: z_initial_m,
+        obstacles_m,
+        commit: None,
+        goal_height_m: 0.27,
+        approach_yaw_rad: None,
+        hold_chair: false,
+    };
+    approach_step(m, &input, &ApproachParams::default()).unwrap()
+}
+
 #[test]
 fn far_away_the_chair_does_the_driving_and_near_the_arm_does_more() {
     let m = RobotModel::load_default().unwrap();
     let q = START_Q_DEG.map(f64::to_radians);
-    let k = m.sensors.camera("camera_optical").unwrap().intrinsics;
     // The goal right of centre, at the row where the approach holds it (the paddles at the
     // grasp height), so only the distance changes between the runs.
-    let sight_above_tool = -camera_in_tool(&m).unwrap().translation.y;
-    let run = |z: f64| {
-        let row = centroid_row_for_grasp_height(&k, sight_above_tool, 0.27, z);
-        let input = ApproachInput {
-            q: &q,
-            centroid_px: [k.cx_px + 40.0, row],
-            intrinsics: &k,
-            distance_m: z,
-            initial_distance_m: 2.7,
-            obstacles_m: &[],
-            commit: None,
-            goal_height_m: 0.27,
-            approach_yaw_rad: None,
-            hold_chair: false,
-        };
-        approach_step(&m, &input, &ApproachParams::default()).unwrap()
-    };
+    let run = |z: f64| approach_at(&m, &q, 40.0, z, 2.7, &[]);
     // The share of the tool's linear velocity the chair's two columns deliver.
     let j = system_jacobian(&m, &q, 0.0);
     let chair_share = |rates: &[f64; 9]| {
@@ -271,29 +285,12 @@ fn while_avoiding_near_the_goal_the_arm_draws_the_tool_back() {
     // trials). Within 0.8 m of the goal the arm now draws the tool back along the sight line.
     let m = RobotModel::load_default().unwrap();
     let q = START_Q_DEG.map(f64::to_radians);
-    let k = m.sensors.camera("camera_optical").unwrap().intrinsics;
-    let sight_above_tool = -camera_in_tool(&m).unwrap().translation.y;
     // A box face 0.3 m ahead of the footrest across the centre line: the chair steers aside.
     let face: Vec<[f64; 2]> = (-2..=10).map(|i| [0.95, 0.05 * f64::from(i)]).collect();
     let j = system_jacobian(&m, &q, 0.0);
     let forward = tool_pose(&m.arm, &q).rotation * Vector3::z();
     let arm_along_sight = |z: f64| {
-        let input = ApproachInput {
-            q: &q,
-            centroid_px: [
-                k.cx_px,
-                centroid_row_for_grasp_height(&k, sight_above_tool, 0.27, z),
-            ],
-            intrinsics: &k,
-            distance_m: z,
-            initial_distance_m: 2.0,
-            obstacles_m: &face,
-            commit: None,
-            goal_height_m: 0.27,
-            approach_yaw_rad: None,
-            hold_chair: false,
-        };
-        let out = approach_step(&m, &input, &ApproachParams::default()).unwrap();
+        let out = approach_at(&m, &q, 0.0, z, 2.0, &face);
         assert!(
             matches!(out.steering, Steering::Heading { side: Some(_), .. }),
             "{:?}",

@@ -11,7 +11,7 @@ use super::weights::{
     arm_weight, chair_rotation_weight, chair_translation_weight, image_error_x, ApproachGains,
 };
 use crate::kinematics::{
-    arm_frames, chair_columns, solve_wln, tool_pose, SrParams, Twist, UserWeights,
+    arm_frames, chair_columns, solve_wln, ArmFrames, SrParams, Twist, UserWeights,
 };
 use crate::model::{CameraIntrinsics, RobotModel, ARM_DOF};
 
@@ -211,12 +211,12 @@ pub fn line_up_velocity(
 }
 
 /// While avoiding, the tool's velocity (m/s, horizontal, arm-base frame) back along the line
-/// of sight `sight` (any length) within `AVOIDANCE_HOLD_M` of the goal, `k` per metre inside
+/// of sight `sight` (a unit vector) within `AVOIDANCE_HOLD_M` of the goal, `k` per metre inside
 /// it, `z_m` being the camera-to-goal distance: the tool rides a metre ahead of the chair, and
 /// as the chair turned back toward the goal past the box it swept the open paddles through the
 /// bottle beside the goal (7 of 12 obstacle trials).
 fn draw_back(sight: &Vector2<f64>, z_m: f64, k: f64) -> Vector2<f64> {
-    sight.try_normalize(1e-9).unwrap_or_default() * (-k * (AVOIDANCE_HOLD_M - z_m).max(0.0))
+    sight * (-k * (AVOIDANCE_HOLD_M - z_m).max(0.0))
 }
 
 /// An angle wrapped into (-pi, pi] (rad).
@@ -237,12 +237,12 @@ fn wrap_angle(a: f64) -> f64 {
 fn avoidance_rates(
     model: &RobotModel,
     q: &[f64; ARM_DOF],
+    frames: &ArmFrames,
     task: &Twist,
     v: f64,
     omega: f64,
     back: &Vector2<f64>,
 ) -> [f64; 9] {
-    let frames = arm_frames(&model.arm, q);
     let arm_turn = task[5] - omega;
     let r = frames.tool.translation.vector - frames.links[2].translation.vector;
     let arm_twist = Twist::new(
@@ -272,7 +272,8 @@ pub fn approach_step(
     input: &ApproachInput,
     p: &ApproachParams,
 ) -> Option<ApproachOutput> {
-    let tool_pose = tool_pose(&model.arm, input.q);
+    let frames = arm_frames(&model.arm, input.q);
+    let tool_pose = frames.tool;
     let cam_in_tool = camera_in_tool(model)?;
     let cam = tool_pose * cam_in_tool;
     let k = input.intrinsics;
@@ -283,6 +284,9 @@ pub fn approach_step(
     // chair the goal lies at a different angle than seen from the camera (steering on the
     // camera's angle would take the chair wide of the goal, and around an obstacle the wrong way).
     let sight_heading = ray.y.atan2(ray.x);
+    let sight_xy = Vector2::new(ray.x, ray.y)
+        .try_normalize(1e-9)
+        .unwrap_or_default();
     let goal_in_chair = model.arm_base_in_chair.translation.vector
         + cam.translation.vector
         + ray * input.distance_m.max(p.grasp_distance_m);
@@ -308,7 +312,6 @@ pub fn approach_step(
         .approach_yaw_rad
         .map(|yaw| line_offset(&tool, &goal, yaw));
     // The wrist must reach the goal less the wrist-to-tool length along the approach.
-    let frames = arm_frames(&model.arm, input.q);
     let toward = input.approach_yaw_rad.unwrap_or(sight_heading);
     let wrist_to_tool =
         (frames.tool.translation.vector - frames.links[5].translation.vector).norm();
@@ -335,8 +338,10 @@ pub fn approach_step(
     // The chair moves along its own x while it turns onto the chosen heading: it also slows
     // for what is ahead of it now.
     let ahead = clearance(free_distance(input.obstacles_m, 0.0, &p.field), &p.field);
-    let speed = (p.k_distance * (z - p.grasp_distance_m)).clamp(0.0, p.max_speed_m_s)
-        * chosen_clearance.min(ahead);
+    // Forward speed for the remaining distance, then slowed for obstacles (the arm finish
+    // ignores them: the chair is held).
+    let distance_speed = (p.k_distance * (z - p.grasp_distance_m)).clamp(0.0, p.max_speed_m_s);
+    let speed = distance_speed * chosen_clearance.min(ahead);
     // Vertical centring holds the goal's centroid at the row that puts the paddles at the grasp
     // height (the camera rides above the tool point: centring the goal exactly would lower
     // the paddles into the goal's support), with a dead band of +/- VERTICAL_DEAD_BAND of the
@@ -373,15 +378,9 @@ pub fn approach_step(
     let mut twist = if arm_finish {
         // The chair holds; the tool lines up on the approach line and moves along it (or,
         // without one, along the horizontal line of sight).
-        let speed = (p.k_distance * (z - p.grasp_distance_m)).clamp(0.0, p.max_speed_m_s);
         let v = match input.approach_yaw_rad.filter(|_| line_up.is_some()) {
             Some(yaw) => line_up_velocity(&tool, &goal, yaw, p.k_distance, p.max_speed_m_s),
-            None => {
-                Vector2::new(ray.x, ray.y)
-                    .try_normalize(1e-9)
-                    .unwrap_or_default()
-                    * speed
-            }
+            None => sight_xy * distance_speed,
         };
         Twist::new(v.x, v.y, 0.0, 0.0, 0.0, 0.0)
     } else {
@@ -427,10 +426,11 @@ pub fn approach_step(
         let sol = solve_wln(model, input.q, &twist, &user, &SrParams::default());
         std::array::from_fn(|i| sol.rates[i])
     } else {
-        let back = draw_back(&Vector2::new(ray.x, ray.y), z, p.k_distance);
+        let back = draw_back(&sight_xy, z, p.k_distance);
         avoidance_rates(
             model,
             input.q,
+            &frames,
             &twist,
             speed * heading.cos(),
             chair_turn,

@@ -236,14 +236,14 @@ pub fn steer(
     // detour. The zones on the two sides are often within a hair of each other (the goal
     // a few mrad either side of a zone's edge), and a coin flip sent the chair the long way
     // round a box in 2 of 3 obstacle trials.
+    let best_any = best_of(&|_| true);
     let side = commit.or_else(|| {
-        let best = best_of(&|_| true)?;
-        (best != field.goal_zone)
+        (best_any? != field.goal_zone)
             .then(|| shorter_detour(obstacles_m, goal_heading, p))
             .flatten()
     });
     let committed = side.and_then(|side| best_of(&|i| side_of(i) != Some(opposite(side))));
-    let Some(best) = committed.or_else(|| best_of(&|_| true)) else {
+    let Some(best) = committed.or(best_any) else {
         return Steering::Blocked;
     };
     Steering::Heading {

@@ -189,8 +189,8 @@ pub struct TaskMachine {
     last_opening_m: f64,
     phase_start_t: f64,
     lift_target: Option<Isometry3<f64>>,
-    /// The lift's second waypoint, drawn back from the first (set once the first is reached).
-    retract_target: Option<Isometry3<f64>>,
+    /// The lift has reached its first waypoint and `lift_target` is the drawn-back second.
+    drawing_back: bool,
     weights: Vec<WeightsRow>,
     velocities: Vec<VelocityRow>,
 }
@@ -271,7 +271,7 @@ impl TaskMachine {
             last_opening_m: f64::INFINITY,
             phase_start_t: 0.0,
             lift_target: None,
-            retract_target: None,
+            drawing_back: false,
             weights: Vec::new(),
             velocities: Vec::new(),
         })
@@ -649,7 +649,7 @@ impl TaskMachine {
                 return Command::stop();
             }
             let tool = tool_pose(&model.arm, &obs.arm_q_rad);
-            self.retract_target = None;
+            self.drawing_back = false;
             self.lift_target = Some(Isometry3::from_parts(
                 Translation3::from(tool.translation.vector + Vector3::z() * LIFT_M),
                 tool.rotation,
@@ -698,19 +698,18 @@ impl TaskMachine {
         };
         let (command, error) = self.hold_and_move(model, obs, &target);
         if error < 0.01 {
-            match self.retract_target {
-                None => {
-                    let back = target.rotation * Vector3::z();
-                    let back = Vector3::new(back.x, back.y, 0.0)
-                        .try_normalize(1e-9)
-                        .unwrap_or_default();
-                    self.retract_target = Some(Isometry3::from_parts(
-                        Translation3::from(target.translation.vector - back * RETRACT_M),
-                        target.rotation,
-                    ));
-                    self.lift_target = self.retract_target;
-                }
-                Some(_) => self.enter(obs.t_s, Phase::Deliver),
+            if self.drawing_back {
+                self.enter(obs.t_s, Phase::Deliver);
+            } else {
+                let back = target.rotation * Vector3::z();
+                let back = Vector3::new(back.x, back.y, 0.0)
+                    .try_normalize(1e-9)
+                    .unwrap_or_default();
+                self.lift_target = Some(Isometry3::from_parts(
+                    Translation3::from(target.translation.vector - back * RETRACT_M),
+                    target.rotation,
+                ));
+                self.drawing_back = true;
             }
         }
         command

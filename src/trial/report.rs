@@ -98,8 +98,9 @@ pub struct TrajectoryRow {
 }
 
 /// Writes `report.json`, `weights.csv`, `velocities.csv`, `trajectory.csv`, the frames
-/// (`<name>.png`) and the plots `weights.png` and `velocities.png` into `dir`. A plot that cannot be drawn (no font,
-/// say) does not fail the write: its error comes back in the list, to be shown as a warning.
+/// (`<name>.png`) and the plots `weights.png` and `velocities.png` into `dir`. A plot that
+/// cannot be drawn (no font, say) does not fail the write: its error comes back in the list, to
+/// be shown as a warning.
 pub fn write_trial(
     dir: &Path,
     report: &TrialReport,
