@@ -24,6 +24,10 @@ pub const PHYSICS_DT_S: f64 = 1.0 / 240.0;
 pub const CONTROL_PERIOD_S: f64 = 0.05;
 /// Physics steps per control period.
 const STEPS_PER_TICK: u32 = 12;
+/// Solver substeps per physics step (rapier's default is 4). With 3 the chair's path matches 4
+/// substeps' within 1 mm and 1 mrad over 4 s of driving and turning (`wmra sim`); with 2 the
+/// held arm creeps during the grasp and IBVS never settles (2 of 10 shelf trials timed out).
+const SOLVER_SUBSTEPS: usize = 3;
 
 /// Collision group of the robot's own colliders (excluded from its IR rays).
 const ROBOT_GROUP: Group = Group::GROUP_1;
@@ -134,6 +138,20 @@ fn wheel_contacts(model: &RobotModel, link: &str) -> Option<f64> {
     })
 }
 
+/// Locks the casters' swivel and wheel joints in the physics copy of the URDF: each caster
+/// becomes a low-friction skid (`CASTER_FRICTION`, through its contact ball) fixed to the
+/// chassis. The casters clear the floor when the chair is level and touch it only when the
+/// chair rocks, so their swivel dynamics do not change the chair's path (measured with
+/// `wmra sim`: 1 mm and 3 mrad over 4 s of driving and turning), while their 8 joints were a
+/// third of the multibody's degrees of freedom and 40 % of the physics step's cost.
+fn lock_casters(urdf: &mut rapier3d_urdf::urdf_rs::Robot) {
+    for joint in &mut urdf.joints {
+        if joint.name.starts_with("caster_") {
+            joint.joint_type = rapier3d_urdf::urdf_rs::JointType::Fixed;
+        }
+    }
+}
+
 fn device(message: impl Into<String>) -> BackendError {
     BackendError::Device {
         device: "simulator".into(),
@@ -147,6 +165,7 @@ impl SimWorld {
         let mut physics = PhysicsWorld::new();
         physics.gravity = Vector::new(0.0, 0.0, -9.81);
         physics.integration_parameters.dt = PHYSICS_DT_S as f32;
+        physics.integration_parameters.num_solver_iterations = SOLVER_SUBSTEPS;
 
         let world_groups =
             InteractionGroups::new(WORLD_GROUP, Group::ALL, InteractionTestMode::And);
@@ -221,6 +240,7 @@ impl SimWorld {
         for link in &mut urdf.links {
             link.visual.clear();
         }
+        lock_casters(&mut urdf);
         let robot = UrdfRobot::from_robot(&urdf, options, std::path::Path::new("."));
         let link_index: Vec<usize> = robot.links.iter().map(|l| l.urdf_link_index).collect();
         let joint_index: Vec<usize> = robot.joints.iter().map(|j| j.urdf_joint_index).collect();
@@ -263,6 +283,9 @@ impl SimWorld {
                     ColliderBuilder::ball(radius as f32)
                         .density(0.0)
                         .friction(friction)
+                        // The tyre's own friction, not its average with the floor's: a locked
+                        // caster slides on its ball (see `lock_casters`).
+                        .friction_combine_rule(CoefficientCombineRule::Min)
                         .collision_groups(contact_groups),
                     Some(link.body),
                 );
