@@ -1,7 +1,7 @@
 //! The Bumblebee2 stereo pair and the cameras' exposure and motion blur: disparity equals
 //! f B / Z, the pair arrives in observations at its rate, +1 EV doubles unsaturated values,
-//! motion blur smears a moving view and leaves a still one alone, and the disparity zones read
-//! a box's distance.
+//! motion blur smears a moving view and leaves a still one alone, the disparity zones read
+//! a box's distance, and the zones' obstacle points keep what stands at the chair's height.
 //!
 //! These tests need a wgpu adapter (Mesa's lavapipe or llvmpipe on a machine without a GPU).
 
@@ -12,6 +12,7 @@ use wmra::backend::sim::render::{CameraView, RenderScene, RenderedFrame, Rendere
 use wmra::backend::sim::scene::Scenario;
 use wmra::backend::sim::{CameraConfig, SimBackend, STEREO_LEFT_OPTICAL, STEREO_RIGHT_OPTICAL};
 use wmra::backend::{Backend, CameraFrame, Command, StereoFrame};
+use wmra::control::stereo_obstacles::StereoObstacles;
 use wmra::model::RobotModel;
 use wmra::vision::{disparity_map, stereo_zone_distances, StereoRig, ZoneConfig};
 
@@ -388,4 +389,68 @@ position_m = [{}, 0.3, 0.0]
         err.contains("num_disparities") && err.contains("40"),
         "{err}"
     );
+}
+
+#[test]
+fn stereo_obstacle_points_keep_a_box_on_the_floor_and_drop_a_box_on_a_shelf_above_the_chair() {
+    let m = model();
+    let k = m
+        .sensors
+        .camera(STEREO_LEFT_OPTICAL)
+        .expect("left camera")
+        .intrinsics;
+    // The chair at the origin (base_link = world in x, y); a textured crate 0.6 m high on the
+    // floor ahead and to the left, its front face at x = 1.85 m, y 0.1..0.6 m (nearer, the
+    // level camera would see only its top below the rows used); a textured box ahead and to
+    // the right on a wall shelf, its bottom at 0.95 m (above a table top).
+    let text = r#"
+name = "stereo obstacles fixture"
+seed = 1
+goal_object = "crate"
+[[obstacles]]
+id = "shelf_board"
+center_m = [2.0, -0.35, 0.925]
+size_m = [0.4, 0.6, 0.05]
+[[objects]]
+id = "crate"
+shape = { kind = "box", size_m = [0.3, 0.5, 0.6] }
+mass_kg = 1.0
+texture = { pattern = 11 }
+position_m = [2.0, 0.35, 0.0]
+[[objects]]
+id = "high"
+shape = { kind = "box", size_m = [0.3, 0.5, 0.5] }
+mass_kg = 1.0
+texture = { pattern = 5 }
+position_m = [2.0, -0.35, 0.95]
+"#;
+    let s = Scenario::from_toml_str(Path::new("stereo_obstacles.toml"), text).expect("fixture");
+    let stereo = CameraConfig {
+        width_px: 324,
+        height_px: 244,
+        rate_hz: k.rate_hz,
+    };
+    let eye = CameraConfig::thesis(&m.sensors.camera("camera_optical").unwrap().intrinsics);
+    let mut b = SimBackend::with_stereo(m.clone(), &s, Path::new("."), eye, stereo).expect("sim");
+    let o = b.read().expect("read");
+    let pair = o.stereo.expect("a pair at t = 0");
+    let footprint = wmra::control::potential_field::Footprint::default();
+    let sensor = StereoObstacles::new(&m, footprint).expect("the model has a stereo pair");
+    let points = sensor.points(&m, &o.arm_q_rad, &pair).expect("points");
+    println!("stereo obstacle points (base_link): {points:.3?}");
+    let on_crate = |p: &[f64; 2]| (1.8..2.0).contains(&p[0]) && (0.05..0.65).contains(&p[1]);
+    assert!(
+        points.iter().any(on_crate),
+        "no point on the crate's front face: {points:.3?}"
+    );
+    for p in &points {
+        assert!(
+            on_crate(p) || p[1] > 0.05 || p[0] > 2.5,
+            "a point under the shelf (or on the floor) at {p:.3?}"
+        );
+        assert!(
+            p[0] > footprint.front_m || p[1].abs() > footprint.right_m,
+            "a point on the chair itself at {p:.3?}"
+        );
+    }
 }

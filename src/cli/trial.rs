@@ -29,6 +29,10 @@ pub struct TrialArgs {
     /// Distance estimate: `fused` (IR + apparent size) or `ir-only` (the thesis's Z = 0.5/V).
     #[arg(long, default_value = "fused", value_parser = ["fused", "ir-only"])]
     pub distance: String,
+    /// Fit the Bumblebee2 stereo pair (324x244 at its native rate): its disparity zones feed the
+    /// potential field beside the platform IR sensors.
+    #[arg(long)]
+    pub stereo: bool,
     /// Backend: `sim` (the simulator, as fast as it runs) or `hw` (the hardware backend, in real
     /// time, against the devices of `--config`; with an `[emulator]` section, against
     /// emulators started in-process).
@@ -39,8 +43,14 @@ pub struct TrialArgs {
     pub config: Option<PathBuf>,
 }
 
-/// The standard trial options with the thesis's camera and the chosen distance estimate.
-fn trial_options(model: &RobotModel, seed: u64, distance: &str) -> Result<TrialOptions, CliError> {
+/// The standard trial options with the thesis's camera, the chosen distance estimate and,
+/// with `stereo`, the Bumblebee2 at half its native size.
+fn trial_options(
+    model: &RobotModel,
+    seed: u64,
+    distance: &str,
+    stereo: bool,
+) -> Result<TrialOptions, CliError> {
     let camera = model
         .sensors
         .camera("camera_optical")
@@ -52,6 +62,21 @@ fn trial_options(model: &RobotModel, seed: u64, distance: &str) -> Result<TrialO
     let mut opts = TrialOptions::standard(seed, camera);
     if distance == "ir-only" {
         opts.distance_mode = DistanceMode::IrOnly;
+    }
+    if stereo {
+        let left = model
+            .sensors
+            .camera("stereo_left_optical")
+            .ok_or_else(|| CliError::Usage {
+                flag: "--stereo".into(),
+                problem: "no camera on stereo_left_optical".into(),
+            })?;
+        let native = CameraConfig::native(&left.intrinsics);
+        opts.stereo = Some(CameraConfig {
+            width_px: native.width_px / 2,
+            height_px: native.height_px / 2,
+            ..native
+        });
     }
     Ok(opts)
 }
@@ -75,7 +100,7 @@ pub fn run(model: RobotModel, args: &TrialArgs) -> Result<(), CliError> {
             problem: e.to_string(),
         })?;
         let config_dir = path.parent().map(PathBuf::from).unwrap_or_default();
-        let opts = trial_options(&model, args.seed.unwrap_or(1), &args.distance)?;
+        let opts = trial_options(&model, args.seed.unwrap_or(1), &args.distance, args.stereo)?;
         run_hil_trial(&model, &hw, &config_dir, &opts).map_err(|e| CliError::Usage {
             flag: "--config".into(),
             problem: e.to_string(),
@@ -83,7 +108,12 @@ pub fn run(model: RobotModel, args: &TrialArgs) -> Result<(), CliError> {
     } else {
         let scenario = Scenario::load(&args.scene)?;
         let base_dir = args.scene.parent().map(PathBuf::from).unwrap_or_default();
-        let opts = trial_options(&model, args.seed.unwrap_or(scenario.seed), &args.distance)?;
+        let opts = trial_options(
+            &model,
+            args.seed.unwrap_or(scenario.seed),
+            &args.distance,
+            args.stereo,
+        )?;
         run_trial(&model, &scenario, &base_dir, &opts).map_err(|e| CliError::Usage {
             flag: "--scene".into(),
             problem: e.to_string(),
@@ -144,13 +174,16 @@ pub struct TrialsArgs {
     /// Distance estimate: `fused` or `ir-only`.
     #[arg(long, default_value = "fused", value_parser = ["fused", "ir-only"])]
     pub distance: String,
+    /// Fit the Bumblebee2 stereo pair (see `wmra trial --stereo`).
+    #[arg(long)]
+    pub stereo: bool,
 }
 
 /// Runs a batch and prints the table beside the thesis's numbers.
 pub fn run_batch_cli(model: RobotModel, args: &TrialsArgs) -> Result<(), CliError> {
     let scenario = Scenario::load(&args.scene)?;
     let base_dir = args.scene.parent().map(PathBuf::from).unwrap_or_default();
-    let template = trial_options(&model, args.seed, &args.distance)?;
+    let template = trial_options(&model, args.seed, &args.distance, args.stereo)?;
     let started = std::time::Instant::now();
     let progress = |k: usize, n: usize, r: &Result<_, _>| match r {
         Ok(o) => {

@@ -9,5 +9,6 @@ pub mod obstacle_map;
 pub mod odometry;
 pub mod operator;
 pub mod potential_field;
+pub mod stereo_obstacles;
 pub mod task;
 pub mod weights;

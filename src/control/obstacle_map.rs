@@ -80,8 +80,14 @@ impl ObstacleMap {
     ) {
         let (s, c) = heading_rad.sin_cos();
         let hit = [sensor_m[0] + distance_m * c, sensor_m[1] + distance_m * s];
+        self.add_point(t_s, chair, hit);
+    }
+
+    /// Adds a point seen at `xy_m` (base_link, m), the chair being at `chair` (odometry frame),
+    /// at time `t_s`.
+    pub fn add_point(&mut self, t_s: f64, chair: &Pose2, xy_m: [f64; 2]) {
         self.points.push_back(MapPoint {
-            xy_m: chair.to_parent(hit),
+            xy_m: chair.to_parent(xy_m),
             t_s,
         });
         while self.points.len() > self.params.max_points {

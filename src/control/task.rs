@@ -11,6 +11,7 @@ use super::obstacle_map::{MapParams, ObstacleMap};
 use super::odometry::Odometry;
 use super::operator::Prompt;
 use super::potential_field::{Side, Steering};
+use super::stereo_obstacles::StereoObstacles;
 use crate::backend::ir_model::IrSensorModel;
 use crate::backend::{CameraFrame, Command, GripperCommand, Observation};
 use crate::kinematics::{solve_wln, tool_pose, SrParams, Twist, UserWeights};
@@ -178,6 +179,9 @@ pub struct TaskMachine {
     odometry: Odometry,
     /// What the platform sensors have seen, in the odometry frame.
     obstacles: ObstacleMap,
+    /// The stereo pair's zones as obstacle sensors (`None` when the model has no pair); used
+    /// only when observations carry pairs.
+    stereo: Option<StereoObstacles>,
     /// The side of the goal an obstacle is being passed on.
     side: Option<Side>,
     /// The approach line's direction in the odometry frame (rad): the goal's bearing from the
@@ -245,6 +249,7 @@ impl TaskMachine {
                 })
             })
             .collect();
+        let stereo = StereoObstacles::new(model, config.approach.field.footprint);
         Some(TaskMachine {
             config,
             phase: Phase::AwaitSelection,
@@ -267,6 +272,7 @@ impl TaskMachine {
             platform,
             odometry: Odometry::default(),
             obstacles: ObstacleMap::new(MapParams::default()),
+            stereo,
             side: None,
             last_opening_m: f64::INFINITY,
             phase_start_t: 0.0,
@@ -382,9 +388,9 @@ impl TaskMachine {
     }
 
     /// Dead-reckons the chair and maps the platform readings of sensors in the obstacle state
-    /// (`OBSTACLE_V`, `CLEAR_V`). A Sharp sensor that
-    /// comes closer than ~7 cm folds back (at contact it reads like empty space); the points it
-    /// mapped on the way in stay, so the obstacle is still known.
+    /// (`OBSTACLE_V`, `CLEAR_V`), and the stereo zones' points when a pair arrived. A Sharp
+    /// sensor that comes closer than ~7 cm folds back (at contact it reads like empty space);
+    /// the points it mapped on the way in stay, so the obstacle is still known.
     fn map_platform(&mut self, model: &RobotModel, obs: &Observation) {
         let pose = self.odometry.update(&model.chair, obs.wheel_angles_rad);
         for sensor in &mut self.platform {
@@ -404,6 +410,19 @@ impl TaskMachine {
                 self.obstacles
                     .add(obs.t_s, &pose, sensor.position_m, sensor.heading_rad, d);
             }
+        }
+        let (Some(stereo), Some(pair)) = (&self.stereo, &obs.stereo) else {
+            return;
+        };
+        match stereo.points(model, &obs.arm_q_rad, pair) {
+            Ok(points) => {
+                tracing::debug!(t_s = obs.t_s, ?points, "stereo obstacle points");
+                for p in points {
+                    self.obstacles.add_point(obs.t_s, &pose, p);
+                }
+            }
+            // The platform IR sensors still watch; the next pair may match.
+            Err(e) => tracing::warn!(t_s = obs.t_s, error = %e, "stereo zones skipped"),
         }
     }
 

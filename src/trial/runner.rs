@@ -28,6 +28,9 @@ pub struct TrialOptions {
     pub distance_mode: DistanceMode,
     /// Simulated camera resolution and rate.
     pub camera: CameraConfig,
+    /// The Bumblebee2 stereo pair's resolution and rate when it is fitted (its disparity zones
+    /// then feed the potential field beside the platform IR sensors), `None` without it.
+    pub stereo: Option<CameraConfig>,
     /// Give up after this much simulated time (s).
     pub max_time_s: f64,
     /// Selections the operator makes at most (the first plus re-selections after halts).
@@ -41,6 +44,7 @@ impl TrialOptions {
             seed,
             distance_mode: DistanceMode::Fused,
             camera,
+            stereo: None,
             max_time_s: 300.0,
             max_selections: 4,
         }
@@ -189,7 +193,12 @@ pub fn run_trial(
 ) -> Result<TrialOutcome, TrialError> {
     let scenario = base.randomized(opts.seed);
     let goal = scenario.goal().ok_or(TrialError::NoGoal)?.clone();
-    let mut sim = SimBackend::with_camera(model.clone(), &scenario, base_dir, opts.camera)?;
+    let mut sim = match opts.stereo {
+        Some(stereo) => {
+            SimBackend::with_stereo(model.clone(), &scenario, base_dir, opts.camera, stereo)?
+        }
+        None => SimBackend::with_camera(model.clone(), &scenario, base_dir, opts.camera)?,
+    };
     let goal_start = sim
         .world()
         .object_pose(&goal.id)

@@ -15,6 +15,7 @@
 //! pixels (robust to the odd false match, yet the nearest surface in the zone, as an obstacle
 //! sensor wants); a zone with too few valid pixels has no distance.
 
+use nalgebra::{Isometry3, Point3};
 use opencv::calib3d::{StereoMatcherTrait, StereoSGBM, StereoSGBM_MODE_SGBM};
 use opencv::core::{self, Mat, MatExprTraitConst, MatTraitConst, MatTraitConstManual, Scalar};
 use opencv::imgproc;
@@ -275,14 +276,19 @@ pub fn disparity_map(
     })
 }
 
-/// The distance (m) per zone of a disparity map (layout in the module documentation): the
-/// `depth_percentile` of the zone's depths Z = f B / d, `None` where under
-/// `min_valid_fraction` of its pixels have a disparity.
-pub fn zone_distances(
+/// One zone's valid pixels as `(u, v, Z)`: column, row (px) and depth Z = f B / d (m); and
+/// the zone's pixel count.
+struct ZoneDepths {
+    depths: Vec<(usize, usize, f64)>,
+    total: usize,
+}
+
+/// The valid pixels of each zone of `map` (layout in the module documentation).
+fn zone_depths(
     map: &DisparityMap,
     rig: &StereoRig,
     config: &ZoneConfig,
-) -> Result<Vec<Option<f64>>, VisionError> {
+) -> Result<Vec<ZoneDepths>, VisionError> {
     config.validate(map.width_px)?;
     rig.validate()?;
     let (w, h) = (map.width_px as usize, map.height_px as usize);
@@ -295,26 +301,113 @@ pub fn zone_distances(
     let row_start = (config.rows[0] * h as f64).floor() as usize;
     let row_end = ((config.rows[1] * h as f64).ceil() as usize).clamp(row_start, h);
     let zones = config.zones;
-    let mut out = Vec::with_capacity(zones);
-    for z in 0..zones {
-        let (c0, c1) = (z * w / zones, (z + 1) * w / zones);
-        let mut depths: Vec<f64> = (row_start..row_end)
-            .flat_map(|r| &map.disparity_px[r * w + c0..r * w + c1])
-            .filter_map(|d| depth_from_disparity(rig.focal_px, rig.baseline_m, f64::from((*d)?)))
-            .collect();
-        let total = (row_end - row_start) * (c1 - c0);
-        let enough = total > 0
-            && !depths.is_empty()
-            && depths.len() as f64 >= config.min_valid_fraction * total as f64;
-        if !enough {
-            out.push(None);
-            continue;
-        }
-        depths.sort_by(f64::total_cmp);
-        let k = ((depths.len() - 1) as f64 * config.depth_percentile).round() as usize;
-        out.push(depths.get(k).copied());
+    Ok((0..zones)
+        .map(|z| {
+            let (c0, c1) = (z * w / zones, (z + 1) * w / zones);
+            let depths = (row_start..row_end)
+                .flat_map(|r| (c0..c1).map(move |c| (c, r)))
+                .filter_map(|(c, r)| {
+                    let d = map.disparity_px[r * w + c]?;
+                    let depth = depth_from_disparity(rig.focal_px, rig.baseline_m, f64::from(d))?;
+                    Some((c, r, depth))
+                })
+                .collect();
+            ZoneDepths {
+                depths,
+                total: (row_end - row_start) * (c1 - c0),
+            }
+        })
+        .collect())
+}
+
+/// The entry at `percentile` (0..=1) of `items` ordered by `key`, `None` unless they are at
+/// least `min_fraction` of `total`.
+fn percentile_of<T: Copy>(
+    mut items: Vec<T>,
+    total: usize,
+    min_fraction: f64,
+    percentile: f64,
+    key: impl Fn(&T) -> f64,
+) -> Option<T> {
+    let enough =
+        total > 0 && !items.is_empty() && items.len() as f64 >= min_fraction * total as f64;
+    if !enough {
+        return None;
     }
-    Ok(out)
+    items.sort_by(|a, b| key(a).total_cmp(&key(b)));
+    let k = ((items.len() - 1) as f64 * percentile).round() as usize;
+    items.get(k).copied()
+}
+
+/// The distance (m) per zone of a disparity map (layout in the module documentation): the
+/// `depth_percentile` of the zone's depths Z = f B / d, `None` where under
+/// `min_valid_fraction` of its pixels have a disparity.
+pub fn zone_distances(
+    map: &DisparityMap,
+    rig: &StereoRig,
+    config: &ZoneConfig,
+) -> Result<Vec<Option<f64>>, VisionError> {
+    Ok(zone_depths(map, rig, config)?
+        .into_iter()
+        .map(|ZoneDepths { depths, total }| {
+            let depths = depths.into_iter().map(|(_, _, z)| z).collect();
+            percentile_of(
+                depths,
+                total,
+                config.min_valid_fraction,
+                config.depth_percentile,
+                |z| *z,
+            )
+        })
+        .collect())
+}
+
+/// The nearest surface per zone among the points `keep` accepts: each valid pixel (u, v) with
+/// depth Z becomes the left optical frame's point X = (u - cx) Z / f, Y = (v - cy) Z / f, Z,
+/// mapped into a frame of the caller's by `left_in_frame`; of the points `keep` accepts there,
+/// the one at the zone's `depth_percentile` of depth, `None` where they are under
+/// `min_valid_fraction` of the zone's pixels. `principal_px` is (cx, cy) at the map's
+/// resolution. Used to keep only what stands at the chair's height (thesis section 3.3: the
+/// disparity zones as obstacle sensors).
+pub fn zone_points(
+    map: &DisparityMap,
+    rig: &StereoRig,
+    principal_px: [f64; 2],
+    left_in_frame: &Isometry3<f64>,
+    keep: &dyn Fn(&Point3<f64>) -> bool,
+    config: &ZoneConfig,
+) -> Result<Vec<Option<Point3<f64>>>, VisionError> {
+    let [cx, cy] = principal_px;
+    if !(cx.is_finite() && cy.is_finite()) {
+        return Err(bad(format!(
+            "principal point must be finite, got {principal_px:?}"
+        )));
+    }
+    Ok(zone_depths(map, rig, config)?
+        .into_iter()
+        .map(|ZoneDepths { depths, total }| {
+            let kept = depths
+                .into_iter()
+                .filter_map(|(u, v, z)| {
+                    let optical = Point3::new(
+                        (u as f64 - cx) * z / rig.focal_px,
+                        (v as f64 - cy) * z / rig.focal_px,
+                        z,
+                    );
+                    let p = left_in_frame * optical;
+                    keep(&p).then_some((z, p))
+                })
+                .collect();
+            percentile_of(
+                kept,
+                total,
+                config.min_valid_fraction,
+                config.depth_percentile,
+                |(z, _)| *z,
+            )
+            .map(|(_, p)| p)
+        })
+        .collect())
 }
 
 /// The distance (m) per zone seen by a stereo pair: [`disparity_map`] then [`zone_distances`].

@@ -17,8 +17,8 @@ pub mod matcher;
 
 pub use camshift::{CamShiftTracker, LostReason, Track, TrackEllipse, TrackUpdate};
 pub use disparity::{
-    depth_from_disparity, disparity_map, stereo_zone_distances, zone_distances, DisparityMap,
-    StereoRig, ZoneConfig,
+    depth_from_disparity, disparity_map, stereo_zone_distances, zone_distances, zone_points,
+    DisparityMap, StereoRig, ZoneConfig,
 };
 pub use goal_db::{GoalDatabase, GoalImage};
 pub use ibvs::{camera_twist_to_tool, IbvsController, IbvsLimits, IbvsOutput};
