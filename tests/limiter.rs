@@ -133,3 +133,17 @@ fn a_silent_controller_trips_the_watchdog() {
     assert_eq!(*l.inner().written.last().unwrap(), Command::stop());
     assert!(l.report().watchdog);
 }
+
+#[test]
+fn the_camera_flag_passes_through_and_a_stop_wants_frames() {
+    let mut l = limiter([0.5; 7]);
+    l.read().unwrap();
+    let mut c = Command::stop();
+    assert!(c.camera_wanted, "a stop must keep frames coming");
+    c.camera_wanted = false;
+    c.chair_v_m_s = 5.0;
+    l.write(&c).unwrap();
+    let sent = l.inner().written.last().unwrap();
+    assert!(!sent.camera_wanted, "the limiter dropped the camera flag");
+    assert_eq!(sent.chair_v_m_s, 0.5);
+}

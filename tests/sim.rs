@@ -1,5 +1,6 @@
 //! The simulator backend: determinism, the chair's drive, arm rate tracking, a friction grasp,
-//! and the IR sensors against the Sharp curve.
+//! the IR sensors against the Sharp curve, camera noise, and camera frames skipped when the
+//! command wants none.
 
 use std::path::Path;
 
@@ -271,6 +272,62 @@ fn camera_noise_follows_the_scenario_and_its_seed() {
         / clean.rgb.len() as f64;
     // E|N(0, s)| = s sqrt(2 / pi): 0.05 * 255 * 0.80 = 10.2 (less where clipped at 0 or 255).
     assert!(mad > 6.0 && mad < 11.0, "mean absolute noise {mad}");
+}
+
+/// The fixture with camera noise and motion blur, the eye camera and the stereo pair at
+/// 160x120 and 15 Hz, its frame at t = 0 already read.
+fn noisy_cameras() -> SimBackend {
+    let camera = wmra::backend::sim::CameraConfig {
+        width_px: 160,
+        height_px: 120,
+        rate_hz: 15.0,
+    };
+    let s = scene(
+        "[noise]\ncamera_sigma = 0.05\n[camera]\nmotion_blur_s = 0.03\nmotion_blur_samples = 2\n",
+    );
+    let model = RobotModel::load_default().unwrap();
+    let mut b = SimBackend::with_stereo(model, &s, Path::new("."), camera, camera).unwrap();
+    b.read().unwrap().camera.expect("a frame at t = 0");
+    b
+}
+
+#[test]
+fn an_unwanted_frame_is_not_rendered_and_later_frames_come_as_if_every_frame_was() {
+    let (mut every, mut some) = (noisy_cameras(), noisy_cameras());
+    // Joint 1 swings the arm and the cameras with it: every frame differs.
+    let mut swing = Command::stop();
+    swing.arm_rates_rad_s[0] = 0.25;
+    let unwanted = Command {
+        camera_wanted: false,
+        ..swing
+    };
+    let (mut skipped, mut compared) = (0, 0);
+    // Frames fall due at ticks 2, 3, 4, 6, 7, 8, 10, 11, 12: only 4, 8 and 12 are wanted.
+    for k in 1..=12 {
+        let wanted = k % 4 == 0;
+        every.write(&swing).unwrap();
+        let rendered = some.frames_rendered();
+        some.write(if wanted { &swing } else { &unwanted }).unwrap();
+        let (all, obs) = (every.read().unwrap(), some.read().unwrap());
+        if wanted {
+            assert!(all.camera.is_some() && all.stereo.is_some(), "tick {k}");
+            assert_eq!(obs.camera, all.camera, "eye frame at tick {k}");
+            assert_eq!(obs.stereo, all.stereo, "stereo pair at tick {k}");
+            assert_eq!(some.render_skipped(0.0).unwrap(), None, "tick {k}");
+            compared += 1;
+            continue;
+        }
+        assert_eq!(some.frames_rendered(), rendered, "rendered at tick {k}");
+        assert!(obs.camera.is_none() && obs.stereo.is_none(), "tick {k}");
+        // Asked for, a skipped frame renders as it would have been delivered.
+        let later = some.render_skipped(obs.t_s).unwrap();
+        assert_eq!(later, all.camera, "skipped eye frame at tick {k}");
+        skipped += usize::from(later.is_some());
+    }
+    assert_eq!((skipped, compared), (6, 3));
+    // Eye, left and right at t = 0 and at each due tick; the skipped eye frames on request.
+    assert_eq!(every.frames_rendered(), 3 + 9 * 3);
+    assert_eq!(some.frames_rendered(), 3 + 3 * 3 + 6);
 }
 
 #[test]

@@ -37,7 +37,8 @@ pub struct Observation {
     pub gripper_opening_m: f64,
     /// Infrared sensor outputs as the LabJack reads them (V), in the order of `model.sensors.ir`.
     pub ir_volts: Vec<f64>,
-    /// The newest camera frame, when one arrived since the previous observation.
+    /// The newest camera frame, when one arrived since the previous observation (the simulator
+    /// renders none while the commands say no frame is wanted: [`Command::camera_wanted`]).
     pub camera: Option<CameraFrame>,
     /// The newest stereo pair, when the stereo camera is fitted and a pair arrived.
     pub stereo: Option<StereoFrame>,
@@ -56,7 +57,7 @@ pub enum GripperCommand {
 }
 
 /// A velocity command for one control period.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Command {
     /// Arm joint rates (rad/s), chain order.
     pub arm_rates_rad_s: [f64; ARM_DOF],
@@ -66,10 +67,28 @@ pub struct Command {
     pub chair_omega_rad_s: f64,
     /// Gripper action.
     pub gripper: GripperCommand,
+    /// Whether the controller will use the camera frames (eye and stereo) that arrive before
+    /// the next command. A backend may skip capturing frames nobody asked for: the simulator
+    /// does not render them; the hardware backend streams anyway and ignores this.
+    pub camera_wanted: bool,
+}
+
+impl Default for Command {
+    /// Everything at rest, frames wanted (see [`Command::stop`]).
+    fn default() -> Self {
+        Command {
+            arm_rates_rad_s: [0.0; ARM_DOF],
+            chair_v_m_s: 0.0,
+            chair_omega_rad_s: 0.0,
+            gripper: GripperCommand::Hold,
+            camera_wanted: true,
+        }
+    }
 }
 
 impl Command {
-    /// Everything at rest: zero rates, gripper holding.
+    /// Everything at rest: zero rates, gripper holding. Camera frames stay wanted: whoever
+    /// stops the robot (a halt awaiting the operator's click, the watchdog) may need to see.
     pub fn stop() -> Command {
         Command::default()
     }

@@ -132,11 +132,45 @@ const LEVEL_GRASP_AXES: [bool; 6] = [true, true, true, false, true, false];
 /// The grasp phase begins only with the goal within this fraction of the image width of the
 /// centre (the approach keeps turning toward it until then).
 const CENTRED_FRACTION: f64 = 0.08;
-/// SIFT runs on every n-th camera frame in the grasp phase (15 Hz / 3 = 5 Hz: the thesis found
-/// SIFT slow, and the IBVS twist is held in between).
-const SIFT_EVERY_NTH_FRAME: u32 = 3;
+/// SIFT runs on one camera frame per this period in the grasp phase (s): 5 Hz, every third
+/// frame of the 15 Hz camera (the thesis found SIFT slow, and the IBVS twist is held in between).
+const SIFT_PERIOD_S: f64 = 0.2;
+/// A frame stamped this much before the next SIFT time still counts as on time (s): less than
+/// the 50 ms between two control ticks, more than the rounding of a clock summed from steps.
+const SIFT_EARLY_S: f64 = 0.01;
 /// Half-size of the CamShift selection window (px, at the frame's resolution).
 const SELECT_HALF_PX: u32 = 12;
+
+/// Which frames the grasp phase runs SIFT on: the first one of the phase, then the first one
+/// stamped `SIFT_PERIOD_S` or more after the previous SIFT frame (less `SIFT_EARLY_S`). With the
+/// 15 Hz camera on the 20 Hz control ticks that is every third frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct SiftCadence {
+    /// SIFT runs on the first frame stamped at or after this (s), less `SIFT_EARLY_S`.
+    next_t_s: f64,
+}
+
+impl SiftCadence {
+    /// A cadence whose first SIFT frame is the first one at or after `t_s` (s).
+    fn starting(t_s: f64) -> SiftCadence {
+        SiftCadence { next_t_s: t_s }
+    }
+
+    /// Whether a frame stamped `t_s` (s) would be a SIFT frame.
+    fn due(&self, t_s: f64) -> bool {
+        t_s + SIFT_EARLY_S >= self.next_t_s
+    }
+
+    /// Whether the frame stamped `t_s` (s) is a SIFT frame; if it is, the next is due a period
+    /// after it.
+    fn take(&mut self, t_s: f64) -> bool {
+        let due = self.due(t_s);
+        if due {
+            self.next_t_s = t_s + SIFT_PERIOD_S;
+        }
+        due
+    }
+}
 
 /// A platform IR sensor as the controller uses it.
 struct PlatformSensor {
@@ -166,7 +200,8 @@ pub struct TaskMachine {
     grasp_twist: Option<Twist>,
     last_match_t: f64,
     last_match_region: Option<PixelRect>,
-    grasp_frames: u32,
+    /// Which grasp-phase frames SIFT runs on.
+    sift: SiftCadence,
     ibvs_error: Option<f64>,
     /// True while servoing to the pre-grasp standoff, false for the final approach.
     pre_grasp: bool,
@@ -260,7 +295,7 @@ impl TaskMachine {
             grasp_twist: None,
             last_match_t: 0.0,
             last_match_region: None,
-            grasp_frames: 0,
+            sift: SiftCadence::starting(0.0),
             ibvs_error: None,
             pre_grasp: true,
             gripper_ir,
@@ -313,6 +348,18 @@ impl TaskMachine {
         matches!(self.phase, Phase::AwaitSelection | Phase::Halted(_))
     }
 
+    /// Whether the task will use a camera frame arriving with the next tick, at `next_t_s` (s,
+    /// backend clock), for [`Command::camera_wanted`]: every frame while a selection is awaited
+    /// (the operator clicks in one) and in the approach (CamShift), the SIFT frames in the grasp,
+    /// none from the close on.
+    pub fn wants_frame(&self, next_t_s: f64) -> bool {
+        match self.phase {
+            Phase::AwaitSelection | Phase::Halted(_) | Phase::Approach => true,
+            Phase::Grasp => self.sift.due(next_t_s),
+            Phase::Close | Phase::Lift | Phase::Deliver | Phase::Done => false,
+        }
+    }
+
     fn enter(&mut self, t_s: f64, to: Phase) {
         tracing::info!(t_s, from = self.phase.name(), to = to.name(), "phase");
         self.phase = to.clone();
@@ -346,6 +393,7 @@ impl TaskMachine {
         self.ibvs.reset();
         self.pre_grasp = true;
         self.last_match_t = t_s;
+        self.sift = SiftCadence::starting(t_s);
         self.enter(t_s, Phase::Grasp);
     }
 
@@ -527,6 +575,7 @@ impl TaskMachine {
             chair_v_m_s: out.rates[7],
             chair_omega_rad_s: out.rates[8],
             gripper: GripperCommand::Open,
+            ..Command::stop()
         }
     }
 
@@ -538,10 +587,7 @@ impl TaskMachine {
     }
 
     fn grasp(&mut self, model: &RobotModel, obs: &Observation) -> Command {
-        let frame = obs.camera.as_ref().filter(|_| {
-            self.grasp_frames += 1;
-            self.grasp_frames % SIFT_EVERY_NTH_FRAME == 1
-        });
+        let frame = obs.camera.as_ref().filter(|f| self.sift.take(f.t_s));
         if let Some(frame) = frame {
             match match_goal(&self.config.goal, frame, self.last_match_region) {
                 Ok(m) if m.pairs.len() >= 4 => {
@@ -751,4 +797,72 @@ fn region_around(pairs: &[([f64; 2], [f64; 2])], frame: &CameraFrame) -> Option<
         height_px: (h * 2.0) as i32,
     };
     rect.clipped(frame.width_px, frame.height_px)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::SiftCadence;
+
+    /// Control ticks of 12 physics steps of 1/240 s, stamped as `SimWorld::time_s` stamps them.
+    fn tick_t(k: u32) -> f64 {
+        f64::from(k * 12) * (1.0 / 240.0)
+    }
+
+    /// The ticks at which the simulated 15 Hz camera has a frame due (`SimCamera`'s clock).
+    fn frame_ticks(ticks: u32) -> Vec<u32> {
+        let (mut next, period) = (0.0, 1.0 / 15.0);
+        (0..ticks)
+            .filter(|&k| {
+                let due = tick_t(k) + 1e-9 >= next;
+                if due {
+                    next += period;
+                }
+                due
+            })
+            .collect()
+    }
+
+    /// The SIFT frames of a grasp entered at tick `start` by the old rule: every third frame of
+    /// the phase, the first included.
+    fn every_third(start: u32, ticks: u32) -> Vec<u32> {
+        let grasp: Vec<u32> = frame_ticks(ticks)
+            .into_iter()
+            .filter(|&k| k > start)
+            .collect();
+        grasp.into_iter().step_by(3).collect()
+    }
+
+    #[test]
+    fn sift_runs_on_the_frames_of_the_every_third_frame_rule_with_every_frame_rendered() {
+        for start in 0..12 {
+            let mut cadence = SiftCadence::starting(tick_t(start));
+            let sift: Vec<u32> = frame_ticks(2000)
+                .into_iter()
+                .filter(|&k| k > start && cadence.take(tick_t(k)))
+                .collect();
+            assert_eq!(sift, every_third(start, 2000), "grasp from tick {start}");
+        }
+    }
+
+    #[test]
+    fn wanting_frames_only_when_the_next_tick_reaches_the_sift_time_keeps_the_sift_frames() {
+        for start in 0..12 {
+            let mut cadence = SiftCadence::starting(tick_t(start));
+            let due = frame_ticks(2000);
+            let (mut delivered, mut sift) = (Vec::new(), Vec::new());
+            for k in start + 1..2000 {
+                // The command written at tick k - 1 decides whether tick k's frame is rendered.
+                let wanted = cadence.due(tick_t(k));
+                if !(wanted && due.contains(&k)) {
+                    continue;
+                }
+                delivered.push(k);
+                if cadence.take(tick_t(k)) {
+                    sift.push(k);
+                }
+            }
+            assert_eq!(sift, every_third(start, 2000), "grasp from tick {start}");
+            assert_eq!(sift, delivered, "a frame rendered for nothing");
+        }
+    }
 }

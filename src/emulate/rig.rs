@@ -118,7 +118,7 @@ impl Rig {
             rate_hz,
         };
         let mut camera = SimCamera::new(&model, scenario, base_dir, config)?;
-        camera.tick(&model, &world)?;
+        camera.tick(&model, &world, true)?;
         let labjack = LabJackEmulator::start(addrs.labjack)
             .map_err(|e| bind_error("labjack", addrs.labjack, e))?;
         let galil =
@@ -450,7 +450,10 @@ fn step(
     world
         .advance(model, &inputs, TICK_STEPS)
         .map_err(|e| e.to_string())?;
-    sim_camera.tick(model, world).map_err(|e| e.to_string())?;
+    // The emulated webcam streams every frame, wanted or not, as the real one does.
+    sim_camera
+        .tick(model, world, true)
+        .map_err(|e| e.to_string())?;
     if let Some(frame) = sim_camera.take() {
         camera.publish(&frame)?;
     }

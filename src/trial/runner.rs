@@ -111,6 +111,13 @@ pub trait TrialPlant {
     fn robot(&mut self) -> &mut Limiter<Self::Robot>;
     /// Reads the simulated world.
     fn with_world<R>(&self, f: impl FnOnce(&SimWorld) -> R) -> R;
+    /// The newest camera frame due up to the robot's latest observation that it skipped because
+    /// the commands wanted none, when stamped at or after `since_t_s` (s), rendered now for the
+    /// report. `None` from a robot that delivers every frame (the hardware streams).
+    fn skipped_frame(&mut self, since_t_s: f64) -> Option<CameraFrame> {
+        let _ = since_t_s;
+        None
+    }
 }
 
 /// The simulator as a trial plant.
@@ -127,6 +134,16 @@ impl TrialPlant for SimPlant {
 
     fn with_world<R>(&self, f: impl FnOnce(&SimWorld) -> R) -> R {
         f(self.robot.inner().world())
+    }
+
+    fn skipped_frame(&mut self, since_t_s: f64) -> Option<CameraFrame> {
+        self.robot
+            .inner_mut()
+            .render_skipped(since_t_s)
+            .unwrap_or_else(|e| {
+                tracing::warn!(error = %e, "a skipped frame for the report did not render");
+                None
+            })
     }
 }
 
@@ -205,7 +222,12 @@ pub fn run_trial(
     let mut plant = SimPlant {
         robot: Limiter::new(sim, LimiterConfig::default()),
     };
-    Ok(drive(model, &mut plant, setup, opts))
+    let outcome = drive(model, &mut plant, setup, opts);
+    tracing::info!(
+        frames = plant.robot.inner().frames_rendered(),
+        "camera frames rendered"
+    );
+    Ok(outcome)
 }
 
 /// Runs the read -> update -> write loop of a prepared trial on `plant` and judges the outcome.
@@ -332,12 +354,15 @@ pub fn drive_observed<P: TrialPlant>(
             let before = task.log().len();
             command = task.update(model, &obs);
             if task.log().len() != before {
-                if let Some(frame) = &obs.camera {
+                // The frame of this tick, rendered now if the camera skipped it.
+                let frame = obs.camera.clone().or_else(|| plant.skipped_frame(t));
+                if let Some(frame) = frame {
                     let n = frames.len();
-                    frames.push((format!("{n:02}_{}", task.phase().name()), frame.clone()));
+                    frames.push((format!("{n:02}_{}", task.phase().name()), frame));
                 }
             }
         }
+        command.camera_wanted = task.wants_frame(t + CONTROL_PERIOD_S);
         if let Err(e) = plant.robot().write(&command) {
             task.fault(t, e.to_string());
             failure = Some((FailureCause::Fault, e.to_string()));
@@ -373,7 +398,10 @@ pub fn drive_observed<P: TrialPlant>(
             }
         }
     }
-    if let Some(f) = last_frame {
+    // The newest frame up to the last observation: one the camera skipped is newer than all
+    // it delivered.
+    let since = last_frame.as_ref().map_or(0.0, |f| f.t_s);
+    if let Some(f) = plant.skipped_frame(since).or(last_frame) {
         frames.push((format!("{:02}_final", frames.len()), f));
     }
     let (object, chair_pose) = plant.with_world(|world| {

@@ -36,7 +36,7 @@ impl SimBackend {
     ) -> Result<SimBackend, BackendError> {
         let world = SimWorld::new(&model, scenario)?;
         let mut camera = SimCamera::new(&model, scenario, base_dir, camera)?;
-        camera.tick(&model, &world)?;
+        camera.tick(&model, &world, true)?;
         Ok(SimBackend {
             model,
             world,
@@ -58,7 +58,7 @@ impl SimBackend {
         let world = SimWorld::new(&model, scenario)?;
         let mut camera = SimCamera::new(&model, scenario, base_dir, camera)?;
         camera.fit_stereo(&model, stereo)?;
-        camera.tick(&model, &world)?;
+        camera.tick(&model, &world, true)?;
         Ok(SimBackend {
             model,
             world,
@@ -74,6 +74,26 @@ impl SimBackend {
     ) -> Option<Result<crate::backend::CameraFrame, BackendError>> {
         let camera = self.camera.as_mut()?;
         Some(camera.render_at(&self.model, &self.world, pose))
+    }
+
+    /// The newest eye-camera frame due up to the latest observation that was skipped because
+    /// no frame was wanted ([`Command::camera_wanted`]), when stamped at or after `since_t_s`
+    /// (s): rendered now exactly as it would have been delivered (for trial reports). `None`
+    /// without a camera, or when that frame was delivered.
+    pub fn render_skipped(
+        &mut self,
+        since_t_s: f64,
+    ) -> Result<Option<crate::backend::CameraFrame>, BackendError> {
+        match self.camera.as_mut() {
+            Some(camera) => camera.render_skipped(since_t_s),
+            None => Ok(None),
+        }
+    }
+
+    /// Camera images rendered so far for observations and [`SimBackend::render_skipped`] (eye
+    /// frames and stereo images; 0 without a camera).
+    pub fn frames_rendered(&self) -> u64 {
+        self.camera.as_ref().map_or(0, SimCamera::rendered)
     }
 
     /// The world, for ground truth in harnesses and tests (the controller never sees it).
@@ -102,7 +122,7 @@ impl Backend for SimBackend {
     fn write(&mut self, command: &Command) -> Result<(), BackendError> {
         self.world.apply(&self.model, command)?;
         if let Some(camera) = self.camera.as_mut() {
-            camera.tick(&self.model, &self.world)?;
+            camera.tick(&self.model, &self.world, command.camera_wanted)?;
         }
         Ok(())
     }

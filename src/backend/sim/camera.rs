@@ -1,7 +1,9 @@
 //! The simulated cameras on the end effector: the eye-in-hand C910 (`camera_optical`) and,
 //! when fitted, the Bumblebee2 stereo pair (`stereo_left_optical`, `stereo_right_optical`).
 //! Each renders the world at its own frame rate and hands each new frame to the next
-//! observation, with the scenario's motion blur, exposure and sensor noise in that order.
+//! observation, with the scenario's motion blur, exposure and sensor noise in that order. A frame
+//! that falls due while the command wants none is not rendered; the eye camera keeps the poses of
+//! the newest such frame, so it can still be rendered on request (for a trial report).
 
 use std::path::Path;
 
@@ -11,14 +13,17 @@ use rand_distr::{Distribution, Normal};
 
 use super::exposure::apply_exposure;
 use super::motion_blur::{shutter_fractions, LinearAverage, PoseSnapshot};
-use super::render::{render_world, CameraView, RenderScene, Renderer};
+use super::render::{render_world, CameraView, RenderScene, RenderedFrame, Renderer};
 use super::scene::{CameraEffects, Scenario};
 use super::world::SimWorld;
 use crate::backend::{BackendError, CameraFrame, StereoFrame};
 use crate::model::{CameraIntrinsics, RobotModel};
 
-/// Mixed into the scenario seed for the camera's noise stream.
+/// Mixed into the scenario seed for the cameras' noise.
 const CAMERA_NOISE_STREAM: u64 = 0xC4_3E_5A_11;
+/// Cameras whose images get their own noise streams: image `n` of camera `c` draws from stream
+/// `n * NOISE_CHANNELS + c`, so the noise of an image does not depend on which were rendered.
+const NOISE_CHANNELS: u64 = 3;
 
 /// Optical frame of the eye-in-hand camera.
 pub const EYE_OPTICAL: &str = "camera_optical";
@@ -59,11 +64,58 @@ impl CameraConfig {
     }
 }
 
-/// One optical frame and its native intrinsics.
+/// When a camera's frames fall due: every `1 / rate_hz` from t = 0, each at the first tick at or
+/// after its instant.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct FrameClock {
+    /// Time between frames (s).
+    period_s: f64,
+    /// When the next frame falls due (s).
+    next_t_s: f64,
+    /// Index of the next frame (0 at t = 0).
+    next_index: u64,
+}
+
+impl FrameClock {
+    /// A clock whose first frame falls due at t = 0.
+    fn new(rate_hz: f64) -> FrameClock {
+        FrameClock {
+            period_s: 1.0 / rate_hz,
+            next_t_s: 0.0,
+            next_index: 0,
+        }
+    }
+
+    /// The index of the frame due at a tick at `t_s` (s), if one is, and the clock moves past it.
+    fn tick(&mut self, t_s: f64) -> Option<u64> {
+        if t_s + 1e-9 < self.next_t_s {
+            return None;
+        }
+        self.next_t_s += self.period_s;
+        self.next_index += 1;
+        Some(self.next_index - 1)
+    }
+}
+
+/// One optical frame, its native intrinsics and its noise channel (0 the eye, 1 and 2 the stereo
+/// pair's left and right; below `NOISE_CHANNELS`).
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Optic {
     link: &'static str,
     intrinsics: CameraIntrinsics,
+    noise_channel: u64,
+}
+
+/// What one frame is rendered from: the poses at its tick and, while motion blur is on, at the
+/// tick before.
+#[derive(Debug, Clone, PartialEq)]
+struct Exposure {
+    /// The frame's index on its camera's clock.
+    index: u64,
+    /// The poses at the frame's tick.
+    at: PoseSnapshot,
+    /// The poses at the previous tick (motion blur on and a previous tick).
+    before: Option<PoseSnapshot>,
 }
 
 /// The stereo pair: both images of a frame are rendered from the same world state.
@@ -71,7 +123,7 @@ struct StereoHead {
     left: Optic,
     right: Optic,
     config: CameraConfig,
-    next_frame_t: f64,
+    clock: FrameClock,
     pending: Option<StereoFrame>,
 }
 
@@ -82,8 +134,13 @@ pub struct SimCamera {
     scenario: Scenario,
     intrinsics: CameraIntrinsics,
     config: CameraConfig,
-    next_frame_t: f64,
+    clock: FrameClock,
     pending: Option<CameraFrame>,
+    /// The newest eye frame that fell due unwanted since the last [`SimCamera::take`].
+    skipped: Option<Exposure>,
+    /// The newest eye frame due up to the last `take`, when it was skipped (none once a newer
+    /// frame was delivered): what [`SimCamera::render_skipped`] renders.
+    last_skipped: Option<Exposure>,
     stereo: Option<StereoHead>,
     /// Exposure and motion blur (scenario `camera`).
     effects: CameraEffects,
@@ -91,7 +148,10 @@ pub struct SimCamera {
     previous: Option<PoseSnapshot>,
     /// Sensor noise: per-pixel Gaussian, sigma on a 0..1 intensity scale (scenario `noise`).
     noise_sigma: f64,
-    rng: ChaCha8Rng,
+    /// Seed of the noise streams (scenario seed mixed with `CAMERA_NOISE_STREAM`).
+    noise_seed: u64,
+    /// Camera images rendered so far (eye frames and stereo images).
+    rendered: u64,
 }
 
 fn camera_error(message: impl std::fmt::Display) -> BackendError {
@@ -101,14 +161,22 @@ fn camera_error(message: impl std::fmt::Display) -> BackendError {
     }
 }
 
-/// The intrinsics of the camera on `link` from sensors.toml.
-fn optic(model: &RobotModel, link: &'static str) -> Result<Optic, BackendError> {
+/// The intrinsics of the camera on `link` from sensors.toml, with its noise channel.
+fn optic(
+    model: &RobotModel,
+    link: &'static str,
+    noise_channel: u64,
+) -> Result<Optic, BackendError> {
     let intrinsics = model
         .sensors
         .camera(link)
         .ok_or_else(|| camera_error(format!("sensors.toml has no camera on {link}")))?
         .intrinsics;
-    Ok(Optic { link, intrinsics })
+    Ok(Optic {
+        link,
+        intrinsics,
+        noise_channel,
+    })
 }
 
 /// Checks a configuration's rate (the renderer checks the size).
@@ -132,7 +200,7 @@ impl SimCamera {
         config: CameraConfig,
     ) -> Result<SimCamera, BackendError> {
         check_config("eye camera", &config)?;
-        let intrinsics = optic(model, EYE_OPTICAL)?.intrinsics;
+        let intrinsics = optic(model, EYE_OPTICAL, 0)?.intrinsics;
         let renderer = Renderer::new().map_err(camera_error)?;
         let scene = RenderScene::new(&renderer, model, scenario, base_dir).map_err(camera_error)?;
         Ok(SimCamera {
@@ -141,19 +209,22 @@ impl SimCamera {
             scenario: scenario.clone(),
             intrinsics,
             config,
-            next_frame_t: 0.0,
+            clock: FrameClock::new(config.rate_hz),
             pending: None,
+            skipped: None,
+            last_skipped: None,
             stereo: None,
             effects: scenario.camera,
             previous: None,
             noise_sigma: scenario.noise.camera_sigma,
-            // Its own stream, so camera noise does not shift the IR noise of the same seed.
-            rng: ChaCha8Rng::seed_from_u64(scenario.seed ^ CAMERA_NOISE_STREAM),
+            // Its own seed, so camera noise does not shift the IR noise of the same seed.
+            noise_seed: scenario.seed ^ CAMERA_NOISE_STREAM,
+            rendered: 0,
         })
     }
 
     /// Fits the Bumblebee2 stereo pair, rendering at `config`'s size and rate from the next
-    /// [`SimCamera::tick`] on. It shares the renderer, effects and noise stream of the eye.
+    /// [`SimCamera::tick`] on. It shares the renderer, effects and noise seed of the eye.
     pub fn fit_stereo(
         &mut self,
         model: &RobotModel,
@@ -161,81 +232,124 @@ impl SimCamera {
     ) -> Result<(), BackendError> {
         check_config("stereo camera", &config)?;
         self.stereo = Some(StereoHead {
-            left: optic(model, STEREO_LEFT_OPTICAL)?,
-            right: optic(model, STEREO_RIGHT_OPTICAL)?,
+            left: optic(model, STEREO_LEFT_OPTICAL, 1)?,
+            right: optic(model, STEREO_RIGHT_OPTICAL, 2)?,
             config,
-            next_frame_t: 0.0,
+            clock: FrameClock::new(config.rate_hz),
             pending: None,
         });
         Ok(())
     }
 
-    /// Renders the frames due at the world's time: the eye's, and the stereo pair's when fitted.
-    pub fn tick(&mut self, model: &RobotModel, world: &SimWorld) -> Result<(), BackendError> {
-        let t = world.time_s();
-        let now = (self.effects.motion_blur_s > 0.0)
-            .then(|| PoseSnapshot::capture(model, world, &self.scenario));
-        if t + 1e-9 >= self.next_frame_t {
-            self.next_frame_t += 1.0 / self.config.rate_hz;
-            let eye = Optic {
-                link: EYE_OPTICAL,
-                intrinsics: self.intrinsics,
-            };
-            let frame = self.capture(model, world, eye, self.config, now.as_ref())?;
-            self.pending = Some(frame);
-        }
-        let stereo_due = self
-            .stereo
-            .as_ref()
-            .map(|s| (s.left, s.right, s.config, t + 1e-9 >= s.next_frame_t));
-        if let Some((left, right, config, true)) = stereo_due {
-            let left = self.capture(model, world, left, config, now.as_ref())?;
-            let right = self.capture(model, world, right, config, now.as_ref())?;
-            if let Some(s) = self.stereo.as_mut() {
-                s.next_frame_t += 1.0 / s.config.rate_hz;
-                s.pending = Some(StereoFrame { left, right });
-            }
-        }
-        self.previous = now;
-        Ok(())
-    }
-
-    /// One frame of `optic` now: averaged over the shutter when motion blur is on (`now` holds
-    /// this tick's poses) and there was a previous tick, else rendered sharp; then exposure and
-    /// noise.
-    fn capture(
+    /// Renders the frames due at the world's time when `wanted` (the eye's, and the stereo
+    /// pair's when fitted). An unwanted frame is skipped: its clock moves on, nothing is rendered
+    /// and nothing is handed to the next observation; the eye keeps its poses for
+    /// [`SimCamera::render_skipped`].
+    pub fn tick(
         &mut self,
         model: &RobotModel,
         world: &SimWorld,
+        wanted: bool,
+    ) -> Result<(), BackendError> {
+        let t = world.time_s();
+        let eye = self.clock.tick(t);
+        let stereo = self.stereo.as_mut().and_then(|s| s.clock.tick(t));
+        let blur = self.effects.motion_blur_s > 0.0;
+        let now = (blur || eye.is_some() || stereo.is_some())
+            .then(|| PoseSnapshot::capture(model, world, &self.scenario));
+        let before = std::mem::replace(&mut self.previous, now.clone().filter(|_| blur));
+        let Some(at) = now else {
+            return Ok(());
+        };
+        let exposure = |index| Exposure {
+            index,
+            at: at.clone(),
+            before: before.clone(),
+        };
+        if let Some(index) = eye {
+            self.eye_frame(exposure(index), wanted)?;
+        }
+        if let Some(index) = stereo.filter(|_| wanted) {
+            self.stereo_frame(&exposure(index))?;
+        }
+        Ok(())
+    }
+
+    /// The eye camera's optic.
+    fn eye(&self) -> Optic {
+        Optic {
+            link: EYE_OPTICAL,
+            intrinsics: self.intrinsics,
+            noise_channel: 0,
+        }
+    }
+
+    /// A due eye frame: rendered and pending when `wanted`, else kept as the newest skipped.
+    fn eye_frame(&mut self, exposure: Exposure, wanted: bool) -> Result<(), BackendError> {
+        if wanted {
+            self.pending = Some(self.capture(self.eye(), self.config, &exposure)?);
+            self.skipped = None;
+        } else {
+            self.skipped = Some(exposure);
+        }
+        Ok(())
+    }
+
+    /// Both images of a due stereo frame, pending together.
+    fn stereo_frame(&mut self, exposure: &Exposure) -> Result<(), BackendError> {
+        let Some((left, right, config)) = self.stereo.as_ref().map(|s| (s.left, s.right, s.config))
+        else {
+            return Ok(());
+        };
+        let left = self.capture(left, config, exposure)?;
+        let right = self.capture(right, config, exposure)?;
+        if let Some(s) = self.stereo.as_mut() {
+            s.pending = Some(StereoFrame { left, right });
+        }
+        Ok(())
+    }
+
+    /// One frame of `optic` from `exposure`: averaged over the shutter when it holds the previous
+    /// tick's poses (motion blur), else rendered sharp; then exposure and noise.
+    fn capture(
+        &mut self,
         optic: Optic,
         config: CameraConfig,
-        now: Option<&PoseSnapshot>,
+        exposure: &Exposure,
     ) -> Result<CameraFrame, BackendError> {
-        let mut frame = match now {
-            Some(now) if self.previous.is_some() => self.render_blurred(optic, config, now)?,
-            _ => {
-                let pose = world
-                    .frame_pose(model, optic.link)
-                    .ok_or_else(|| camera_error(format!("{} has no pose", optic.link)))?;
-                self.render_view(model, world, &view(optic, config, pose))?
+        let at = &exposure.at;
+        let mut frame = match &exposure.before {
+            Some(before) => self.render_blurred(optic, config, before, at)?,
+            None => {
+                let out = self.render_poses(optic, config, at)?;
+                CameraFrame {
+                    t_s: at.t_s,
+                    width_px: out.width_px,
+                    height_px: out.height_px,
+                    rgb: out.rgb,
+                }
             }
         };
         apply_exposure(&mut frame.rgb, self.effects.exposure_ev);
-        self.add_noise(&mut frame);
+        self.add_noise(
+            &mut frame,
+            exposure.index * NOISE_CHANNELS + optic.noise_channel,
+        );
+        self.rendered += 1;
         Ok(frame)
     }
 
     /// The mean, in linear light, of `motion_blur_samples` renders at the poses interpolated
-    /// between the previous tick and `now` over the shutter [t - motion_blur_s, t] (all at `now`
-    /// without a previous tick).
+    /// between `before` (the previous tick) and `now` over the shutter [t - motion_blur_s, t].
     fn render_blurred(
         &mut self,
         optic: Optic,
         config: CameraConfig,
+        before: &PoseSnapshot,
         now: &PoseSnapshot,
     ) -> Result<CameraFrame, BackendError> {
         let fractions = shutter_fractions(
-            self.previous.as_ref().map(|p| p.t_s),
+            Some(before.t_s),
             now.t_s,
             self.effects.motion_blur_s,
             self.effects.motion_blur_samples,
@@ -244,23 +358,7 @@ impl SimCamera {
         let mut average = LinearAverage::new(len);
         let (mut width_px, mut height_px) = (config.width_px, config.height_px);
         for s in fractions {
-            let at = match &self.previous {
-                Some(prev) => prev.interpolate(now, s),
-                None => now.clone(),
-            };
-            let pose = at
-                .link(optic.link)
-                .ok_or_else(|| camera_error(format!("{} has no pose", optic.link)))?;
-            let out = self
-                .renderer
-                .render(
-                    &self.scene,
-                    &|link| at.link(link),
-                    &|id| at.object(id),
-                    &view(optic, config, pose),
-                    &self.scenario.lights,
-                )
-                .map_err(camera_error)?;
+            let out = self.render_poses(optic, config, &before.interpolate(now, s))?;
             (width_px, height_px) = (out.width_px, out.height_px);
             if !average.add(&out.rgb) {
                 return Err(camera_error(format!(
@@ -277,16 +375,40 @@ impl SimCamera {
         })
     }
 
-    /// Adds the scenario's per-pixel Gaussian sensor noise (none when sigma is 0).
-    fn add_noise(&mut self, frame: &mut CameraFrame) {
+    /// One sharp render of `optic` with every link and object at its pose in `at`.
+    fn render_poses(
+        &mut self,
+        optic: Optic,
+        config: CameraConfig,
+        at: &PoseSnapshot,
+    ) -> Result<RenderedFrame, BackendError> {
+        let pose = at
+            .link(optic.link)
+            .ok_or_else(|| camera_error(format!("{} has no pose", optic.link)))?;
+        self.renderer
+            .render(
+                &self.scene,
+                &|link| at.link(link),
+                &|id| at.object(id),
+                &view(optic, config, pose),
+                &self.scenario.lights,
+            )
+            .map_err(camera_error)
+    }
+
+    /// Adds the scenario's per-pixel Gaussian sensor noise (none when sigma is 0), drawn from
+    /// the image's own noise stream.
+    fn add_noise(&self, frame: &mut CameraFrame, stream: u64) {
         if self.noise_sigma <= 0.0 {
             return;
         }
         let Ok(normal) = Normal::new(0.0, self.noise_sigma * 255.0) else {
             return;
         };
+        let mut rng = ChaCha8Rng::seed_from_u64(self.noise_seed);
+        rng.set_stream(stream);
         for byte in &mut frame.rgb {
-            let v = f64::from(*byte) + normal.sample(&mut self.rng);
+            let v = f64::from(*byte) + normal.sample(&mut rng);
             *byte = v.round().clamp(0.0, 255.0) as u8;
         }
     }
@@ -311,10 +433,7 @@ impl SimCamera {
         world: &SimWorld,
         pose: &nalgebra::Isometry3<f64>,
     ) -> Result<CameraFrame, BackendError> {
-        let eye = Optic {
-            link: EYE_OPTICAL,
-            intrinsics: self.intrinsics,
-        };
+        let eye = self.eye();
         self.render_view(model, world, &view(eye, self.config, *pose))
     }
 
@@ -343,7 +462,30 @@ impl SimCamera {
 
     /// The newest eye-camera frame since the last call, if any.
     pub fn take(&mut self) -> Option<CameraFrame> {
+        if let Some(skipped) = self.skipped.take() {
+            // Newer than any frame rendered since the last call: rendering clears it.
+            self.last_skipped = Some(skipped);
+        } else if self.pending.is_some() {
+            self.last_skipped = None;
+        }
         self.pending.take()
+    }
+
+    /// The newest eye frame due up to the last [`SimCamera::take`], when it was skipped and is
+    /// stamped at or after `since_t_s` (s): rendered now as it would have been at its tick
+    /// (same poses, effects and noise), e.g. for a trial report. `None` when that frame was
+    /// delivered (it is newer than every frame delivered).
+    pub fn render_skipped(&mut self, since_t_s: f64) -> Result<Option<CameraFrame>, BackendError> {
+        let Some(exposure) = self.last_skipped.clone().filter(|e| e.at.t_s >= since_t_s) else {
+            return Ok(None);
+        };
+        self.capture(self.eye(), self.config, &exposure).map(Some)
+    }
+
+    /// Camera images rendered so far by [`SimCamera::tick`] and [`SimCamera::render_skipped`]
+    /// (eye frames and stereo images; not those of `render` and `render_at`).
+    pub fn rendered(&self) -> u64 {
+        self.rendered
     }
 
     /// The newest stereo pair since the last call, if the pair is fitted and one was rendered.
