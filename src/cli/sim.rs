@@ -26,7 +26,7 @@ pub struct SimArgs {
     /// Arm joint rates r1,..,r7 (rad/s), through the Limiter.
     #[arg(long, allow_hyphen_values = true)]
     pub arm_rates: Option<String>,
-    /// Print JSON: {"t":..,"chair_pose":[x,y,theta],"joints":[..],"ir_volts":{..}}.
+    /// Print JSON: {"t":..,"chair_pose":[x,y,theta],"joints":[..],"wheels":[left,right] (rad),"ir_volts":{..}}.
     #[arg(long)]
     pub json: bool,
 }
@@ -71,7 +71,7 @@ pub fn run(model: RobotModel, args: &SimArgs) -> Result<(), CliError> {
     if args.json {
         println!(
             "{}",
-            json!({"t": obs.t_s, "chair_pose": pose, "joints": obs.arm_q_rad, "ir_volts": ir})
+            json!({"t": obs.t_s, "chair_pose": pose, "joints": obs.arm_q_rad, "wheels": obs.wheel_angles_rad, "ir_volts": ir})
         );
     } else {
         println!("t {:.3} s", obs.t_s);
