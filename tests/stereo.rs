@@ -399,7 +399,7 @@ fn stereo_obstacle_points_keep_a_box_on_the_floor_and_drop_a_box_on_a_shelf_abov
         .camera(STEREO_LEFT_OPTICAL)
         .expect("left camera")
         .intrinsics;
-    // The chair at the origin (base_link = world in x, y); a textured crate 0.6 m high on the
+    // The chair at the origin (base_link = world in x, y); a textured crate 0.75 m high on the
     // floor ahead and to the left, its front face at x = 1.85 m, y 0.1..0.6 m (nearer, the
     // level camera would see only its top below the rows used); a textured box ahead and to
     // the right on a wall shelf, its bottom at 0.95 m (above a table top).
@@ -413,7 +413,7 @@ center_m = [2.0, -0.35, 0.925]
 size_m = [0.4, 0.6, 0.05]
 [[objects]]
 id = "crate"
-shape = { kind = "box", size_m = [0.3, 0.5, 0.6] }
+shape = { kind = "box", size_m = [0.3, 0.5, 0.75] }
 mass_kg = 1.0
 texture = { pattern = 11 }
 position_m = [2.0, 0.35, 0.0]

@@ -19,9 +19,11 @@ use crate::vision::{disparity_map, zone_points, StereoRig, VisionError, ZoneConf
 /// Heights above the floor the chair's body occupies (m): from above the floor's texture to
 /// below a 0.75 m table top (the footrest slides under it).
 pub const HEIGHT_BAND_M: [f64; 2] = [0.05, 0.65];
-/// Farthest point mapped (m, horizontal, from base_link): beyond it disparities of a 0.12 m
-/// baseline are a pixel or two and the depth is too coarse to steer by.
-pub const MAX_RANGE_M: f64 = 3.0;
+/// Farthest point mapped (m, horizontal, from base_link). A disparity pixel is worth
+/// Z^2 / (f B) in depth: 0.13 m at 2 m from the wrist for the Bumblebee2 at 324x244 (f = 257
+/// px, B = 0.12 m), 0.2 m at 2.5 m. Mapped from 3 m, a mismatch at the goal's table blocked
+/// the way to the goal in 10 of 10 obstacle trials.
+pub const MAX_RANGE_M: f64 = 2.0;
 /// Clearance around the footprint inside which a point is taken to be the robot itself (m).
 const SELF_MARGIN_M: f64 = 0.05;
 
