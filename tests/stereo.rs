@@ -13,7 +13,7 @@ use wmra::backend::sim::scene::Scenario;
 use wmra::backend::sim::{CameraConfig, SimBackend, STEREO_LEFT_OPTICAL, STEREO_RIGHT_OPTICAL};
 use wmra::backend::{Backend, CameraFrame, Command, StereoFrame};
 use wmra::control::stereo_obstacles::StereoObstacles;
-use wmra::model::RobotModel;
+use wmra::model::{CameraIntrinsics, RobotModel};
 use wmra::vision::{disparity_map, stereo_zone_distances, StereoRig, ZoneConfig};
 
 fn model() -> RobotModel {
@@ -61,11 +61,7 @@ fn disparity_is_f_b_over_z_on_the_same_row() {
     let m = model();
     let left = m.mount(STEREO_LEFT_OPTICAL).expect("left mount");
     let right = m.mount(STEREO_RIGHT_OPTICAL).expect("right mount");
-    let k = m
-        .sensors
-        .camera(STEREO_LEFT_OPTICAL)
-        .expect("left camera")
-        .intrinsics;
+    let k = left_intrinsics(&m);
     assert_eq!(
         k,
         m.sensors
@@ -141,6 +137,23 @@ position_m = [{}, {}, 0.0]
     }
 }
 
+/// The left stereo camera's native intrinsics.
+fn left_intrinsics(m: &RobotModel) -> CameraIntrinsics {
+    m.sensors
+        .camera(STEREO_LEFT_OPTICAL)
+        .expect("left camera")
+        .intrinsics
+}
+
+/// The pair at half its native size (324x244) and its native rate.
+fn half_size_pair(k: &CameraIntrinsics) -> CameraConfig {
+    CameraConfig {
+        width_px: 324,
+        height_px: 244,
+        rate_hz: k.rate_hz,
+    }
+}
+
 fn size(c: &CameraFrame) -> (u32, u32) {
     (c.width_px, c.height_px)
 }
@@ -148,18 +161,10 @@ fn size(c: &CameraFrame) -> (u32, u32) {
 #[test]
 fn the_pair_arrives_together_at_its_rate_and_only_when_fitted() {
     let m = model();
-    let k = m
-        .sensors
-        .camera(STEREO_LEFT_OPTICAL)
-        .expect("left camera")
-        .intrinsics;
+    let k = left_intrinsics(&m);
     let s = kitchen("");
     let eye = CameraConfig::thesis(&k);
-    let stereo = CameraConfig {
-        width_px: 324,
-        height_px: 244,
-        rate_hz: k.rate_hz,
-    };
+    let stereo = half_size_pair(&k);
     let mut b = SimBackend::with_stereo(m.clone(), &s, &scenes_dir(), eye, stereo).expect("sim");
     let mut plain = SimBackend::with_camera(m, &s, &scenes_dir(), eye).expect("sim");
     let (mut pairs, mut eyes) = (0, 0);
@@ -297,11 +302,7 @@ fn motion_blur_smears_a_moving_view_and_leaves_a_still_one_alone() {
 #[test]
 fn disparity_zones_read_a_box_at_its_distance() {
     let m = model();
-    let k = m
-        .sensors
-        .camera(STEREO_LEFT_OPTICAL)
-        .expect("left camera")
-        .intrinsics;
+    let k = left_intrinsics(&m);
     let right_in_left = m.mount(STEREO_LEFT_OPTICAL).expect("left").offset.inverse()
         * m.mount(STEREO_RIGHT_OPTICAL).expect("right").offset;
     let (w, h) = (324, 244);
@@ -394,11 +395,7 @@ position_m = [{}, 0.3, 0.0]
 #[test]
 fn stereo_obstacle_points_keep_a_box_on_the_floor_and_drop_a_box_on_a_shelf_above_the_chair() {
     let m = model();
-    let k = m
-        .sensors
-        .camera(STEREO_LEFT_OPTICAL)
-        .expect("left camera")
-        .intrinsics;
+    let k = left_intrinsics(&m);
     // The chair at the origin (base_link = world in x, y); a textured crate 0.75 m high on the
     // floor ahead and to the left, its front face at x = 1.85 m, y 0.1..0.6 m (nearer, the
     // level camera would see only its top below the rows used); a textured box ahead and to
@@ -425,11 +422,7 @@ texture = { pattern = 5 }
 position_m = [2.0, -0.35, 0.95]
 "#;
     let s = Scenario::from_toml_str(Path::new("stereo_obstacles.toml"), text).expect("fixture");
-    let stereo = CameraConfig {
-        width_px: 324,
-        height_px: 244,
-        rate_hz: k.rate_hz,
-    };
+    let stereo = half_size_pair(&k);
     let eye = CameraConfig::thesis(&m.sensors.camera("camera_optical").unwrap().intrinsics);
     let mut b = SimBackend::with_stereo(m.clone(), &s, Path::new("."), eye, stereo).expect("sim");
     let o = b.read().expect("read");

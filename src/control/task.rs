@@ -106,11 +106,21 @@ pub struct TaskConfig {
 
 /// Lift height above the grasp (m).
 const LIFT_M: f64 = 0.10;
-/// After the lift the tool draws back this far along its horizontal approach axis before it
-/// heads for the delivery pose (m), so the held object clears the table's edge and what stands
+/// How far the lift also draws the tool back along the horizontal approach (m): lifting
+/// straight up from a grasp near the arm's reach stretched the elbow to its limit and left the
+/// tool 5 cm short (kitchen seed 1); drawing back as it rises keeps it within reach.
+const LIFT_BACK_M: f64 = 0.08;
+/// In all (`LIFT_BACK_M` during the lift, the rest after it) the tool draws back this far along
+/// its horizontal approach axis before it heads for the delivery pose (m), so the held object clears the table's edge and what stands
 /// beside the goal. Going straight from the lift to the delivery pose, the held cereal box swept
 /// the bottle beside it off the table when the chair was parked at an angle.
 const RETRACT_M: f64 = 0.25;
+/// A lift waypoint the tool has come no nearer to by `LIFT_PROGRESS_M` for this long (s) is
+/// out of the arm's reach (the goal was grasped with the arm stretched): the lift goes on to
+/// the next waypoint, which lies nearer the chair, instead of pressing at the joint limit.
+const LIFT_STALL_S: f64 = 2.0;
+/// Progress toward a lift waypoint that counts (m).
+const LIFT_PROGRESS_M: f64 = 0.002;
 /// The delivery counts as reached within this distance (m).
 const DELIVERY_TOLERANCE_M: f64 = 0.02;
 /// Grasp phase: halt after this long without enough SIFT matches (s).
@@ -230,6 +240,8 @@ pub struct TaskMachine {
     lift_target: Option<Isometry3<f64>>,
     /// The lift has reached its first waypoint and `lift_target` is the drawn-back second.
     drawing_back: bool,
+    /// The nearest the tool has come to the current lift waypoint (m) and when (s).
+    lift_best: (f64, f64),
     weights: Vec<WeightsRow>,
     velocities: Vec<VelocityRow>,
 }
@@ -313,6 +325,7 @@ impl TaskMachine {
             phase_start_t: 0.0,
             lift_target: None,
             drawing_back: false,
+            lift_best: (f64::INFINITY, 0.0),
             weights: Vec::new(),
             velocities: Vec::new(),
         })
@@ -715,8 +728,12 @@ impl TaskMachine {
             }
             let tool = tool_pose(&model.arm, &obs.arm_q_rad);
             self.drawing_back = false;
+            self.lift_best = (f64::INFINITY, obs.t_s);
             self.lift_target = Some(Isometry3::from_parts(
-                Translation3::from(tool.translation.vector + Vector3::z() * LIFT_M),
+                Translation3::from(
+                    tool.translation.vector + Vector3::z() * LIFT_M
+                        - horizontal_approach(&tool) * LIFT_BACK_M,
+                ),
                 tool.rotation,
             ));
             self.enter(obs.t_s, Phase::Lift);
@@ -762,16 +779,27 @@ impl TaskMachine {
             return Command::stop();
         };
         let (command, error) = self.hold_and_move(model, obs, &target);
-        if error < 0.01 {
+        if error < self.lift_best.0 - LIFT_PROGRESS_M {
+            self.lift_best = (error, obs.t_s);
+        }
+        let stalled = obs.t_s - self.lift_best.1 > LIFT_STALL_S;
+        if stalled {
+            tracing::info!(
+                t_s = obs.t_s,
+                error_m = error,
+                "lift waypoint out of reach: going on"
+            );
+        }
+        if error < 0.01 || stalled {
+            self.lift_best = (f64::INFINITY, obs.t_s);
             if self.drawing_back {
                 self.enter(obs.t_s, Phase::Deliver);
             } else {
-                let back = target.rotation * Vector3::z();
-                let back = Vector3::new(back.x, back.y, 0.0)
-                    .try_normalize(1e-9)
-                    .unwrap_or_default();
+                let back = horizontal_approach(&target);
                 self.lift_target = Some(Isometry3::from_parts(
-                    Translation3::from(target.translation.vector - back * RETRACT_M),
+                    Translation3::from(
+                        target.translation.vector - back * (RETRACT_M - LIFT_BACK_M),
+                    ),
                     target.rotation,
                 ));
                 self.drawing_back = true;
@@ -793,6 +821,14 @@ impl TaskMachine {
         }
         command
     }
+}
+
+/// The tool's approach axis (its z) made horizontal (arm-base frame, unit; zero if vertical).
+fn horizontal_approach(tool: &Isometry3<f64>) -> Vector3<f64> {
+    let a = tool.rotation * Vector3::z();
+    Vector3::new(a.x, a.y, 0.0)
+        .try_normalize(1e-9)
+        .unwrap_or_default()
 }
 
 /// The bounding box of the matched frame points, grown by half its size, as the next search
