@@ -5,6 +5,7 @@ mod camera;
 mod chair_drive;
 mod convert;
 mod exposure;
+mod fold;
 pub mod ir;
 mod motion_blur;
 pub mod render;

@@ -11,6 +11,7 @@ use rapier3d_urdf::{UrdfLoaderOptions, UrdfMultibodyOptions, UrdfRobot};
 
 use super::chair_drive::{ChairDrive, ChairDriveLimits};
 use super::convert::{from_pose, to_pose, to_vec};
+use super::fold::fold_fixed_links;
 use super::ir::SimulatedIr;
 use super::scene::{ObjectShape, Scenario};
 use crate::backend::ir_model::IrSensorModel;
@@ -103,8 +104,9 @@ pub struct SimWorld {
     paddle_hold: [f64; 2],
     paddle_effort_n: f64,
     chassis: RigidBodyHandle,
-    /// The rigid body of every URDF link that has one, by link name.
-    link_bodies: Vec<(String, RigidBodyHandle)>,
+    /// Every URDF link's rigid body and the link's pose in it (identity unless the link was
+    /// folded into its parent, see `fold`), by link name.
+    link_bodies: Vec<(String, RigidBodyHandle, Isometry3<f64>)>,
     objects: Vec<(String, RigidBodyHandle)>,
     /// Every robot collider and the link it belongs to.
     robot_colliders: HashMap<ColliderHandle, String>,
@@ -149,6 +151,19 @@ fn lock_casters(urdf: &mut rapier3d_urdf::urdf_rs::Robot) {
         if joint.name.starts_with("caster_") {
             joint.joint_type = rapier3d_urdf::urdf_rs::JointType::Fixed;
         }
+    }
+}
+
+/// Friction of a robot link's colliders: drive tyres, caster tyres, gripper pads, the rest.
+fn friction_of(link: &str) -> f32 {
+    if link.starts_with("wheel_") {
+        TYRE_FRICTION
+    } else if link.starts_with("caster_") {
+        CASTER_FRICTION
+    } else if link.starts_with("gripper_") {
+        PAD_FRICTION
+    } else {
+        0.5
     }
 }
 
@@ -241,6 +256,7 @@ impl SimWorld {
             link.visual.clear();
         }
         lock_casters(&mut urdf);
+        let folding = fold_fixed_links(&mut urdf);
         let robot = UrdfRobot::from_robot(&urdf, options, std::path::Path::new("."));
         let link_index: Vec<usize> = robot.links.iter().map(|l| l.urdf_link_index).collect();
         let joint_index: Vec<usize> = robot.joints.iter().map(|j| j.urdf_joint_index).collect();
@@ -257,44 +273,50 @@ impl SimWorld {
         let mut body_of_link = HashMap::new();
         let mut robot_colliders = HashMap::new();
         for (k, link) in handles.links.iter().enumerate() {
-            let name = model.urdf.links[link_index[k]].name.as_str();
-            body_of_link.insert(name, link.body);
-            let friction = if name.starts_with("wheel_") {
-                TYRE_FRICTION
-            } else if name.starts_with("caster_") {
-                CASTER_FRICTION
-            } else if name.starts_with("gripper_") {
-                PAD_FRICTION
-            } else {
-                0.5
-            };
-            for c in &link.colliders {
-                robot_colliders.insert(c.handle, name.to_string());
+            let name = urdf.links[link_index[k]].name.as_str();
+            body_of_link.insert(name.to_string(), link.body);
+            let owners = folding.collision_owners.get(name);
+            for (i, c) in link.colliders.iter().enumerate() {
+                // Named by the link it belongs to in the model, folded or not.
+                let owner = owners.and_then(|o| o.get(i)).map_or(name, String::as_str);
+                robot_colliders.insert(c.handle, owner.to_string());
                 if let Some(col) = physics.colliders.get_mut(c.handle) {
                     col.set_collision_groups(robot_groups);
-                    col.set_friction(friction);
+                    col.set_friction(friction_of(owner));
                 }
             }
-            // Wheel-floor contact: a ball of the tyre radius touches the floor at one point, as
-            // a tyre's contact patch does. A flat cylinder would touch with both rims and scrub
-            // when the chair turns in place. The cylinders still collide with everything else.
-            if let Some(radius) = wheel_contacts(model, name) {
-                physics.insert_collider(
-                    ColliderBuilder::ball(radius as f32)
-                        .density(0.0)
-                        .friction(friction)
-                        // The tyre's own friction, not its average with the floor's: a locked
-                        // caster slides on its ball (see `lock_casters`).
-                        .friction_combine_rule(CoefficientCombineRule::Min)
-                        .collision_groups(contact_groups),
-                    Some(link.body),
-                );
-            }
+        }
+        // Wheel-floor contact: a ball of the tyre radius touches the floor at one point, as a
+        // tyre's contact patch does. A flat cylinder would touch with both rims and scrub when
+        // the chair turns in place. The cylinders still collide with everything else.
+        for l in &model.urdf.links {
+            let Some(radius) = wheel_contacts(model, &l.name) else {
+                continue;
+            };
+            let (body, offset) = match (body_of_link.get(&l.name), folding.folded.get(&l.name)) {
+                (Some(b), _) => (*b, Isometry3::identity()),
+                (None, Some(f)) => match body_of_link.get(&f.link) {
+                    Some(b) => (*b, f.offset),
+                    None => continue,
+                },
+                (None, None) => continue,
+            };
+            physics.insert_collider(
+                ColliderBuilder::ball(radius as f32)
+                    .position(to_pose(&offset))
+                    .density(0.0)
+                    .friction(friction_of(&l.name))
+                    // The tyre's own friction, not its average with the floor's: a locked
+                    // caster slides on its ball (see `lock_casters`).
+                    .friction_combine_rule(CoefficientCombineRule::Min)
+                    .collision_groups(contact_groups),
+                Some(body),
+            );
         }
         let slot = |name: &str, axis: JointAxis| -> Result<Slot, BackendError> {
             let k = joint_index
                 .iter()
-                .position(|&i| model.urdf.joints[i].name == name)
+                .position(|&i| urdf.joints[i].name == name)
                 .ok_or_else(|| device(format!("joint {name} not found in the physics model")))?;
             let handle = handles.joints[k]
                 .joint
@@ -316,22 +338,35 @@ impl SimWorld {
             slot(&model.gripper.paddles[0].name, JointAxis::LinX)?,
             slot(&model.gripper.paddles[1].name, JointAxis::LinX)?,
         ];
+        // Every model link's rigid body and its pose there: its own, or the one it was folded into.
+        let mut link_bodies: Vec<(String, RigidBodyHandle, Isometry3<f64>)> = body_of_link
+            .iter()
+            .map(|(name, b)| (name.clone(), *b, Isometry3::identity()))
+            .collect();
+        for (name, f) in &folding.folded {
+            if let Some(b) = body_of_link.get(&f.link) {
+                link_bodies.push((name.clone(), *b, f.offset));
+            }
+        }
+        link_bodies.sort_by(|a, b| a.0.cmp(&b.0));
         let body = |name: &str| {
-            body_of_link
-                .get(name)
-                .copied()
+            link_bodies
+                .iter()
+                .find(|(n, _, _)| n == name)
+                .map(|(_, b, offset)| (*b, *offset))
                 .ok_or_else(|| device(format!("link {name} has no rigid body")))
         };
-        let chassis = body(&model.root_link)?;
+        let (chassis, _) = body(&model.root_link)?;
         let mut ir = Vec::new();
         for (i, spec) in model.sensors.ir.iter().enumerate() {
             let mount = model
                 .mount(&spec.link)
                 .ok_or_else(|| device(format!("IR sensor {} has no mount", spec.link)))?;
             let first = (i as f64 + 1.0) * 0.007;
+            let (on, folded_at) = body(&mount.body)?;
             ir.push(IrChannel {
-                body: body(&mount.body)?,
-                offset: mount.offset,
+                body: on,
+                offset: folded_at * mount.offset,
                 sim: SimulatedIr::new(
                     IrSensorModel::new(&spec.model),
                     scenario.noise.ir_sigma_v,
@@ -351,10 +386,7 @@ impl SimWorld {
             paddle_hold: [0.0; 2],
             paddle_effort_n: model.gripper.paddles[0].limits.effort,
             chassis,
-            link_bodies: body_of_link
-                .iter()
-                .map(|(k, v)| (k.to_string(), *v))
-                .collect(),
+            link_bodies,
             objects,
             robot_colliders,
             world_colliders,
@@ -530,8 +562,8 @@ impl SimWorld {
             Some(m) => (m.body.as_str(), m.offset),
             None => (frame, Isometry3::identity()),
         };
-        let (_, h) = self.link_bodies.iter().find(|(name, _)| name == link)?;
-        Some(self.body_pose(*h) * offset)
+        let (_, h, folded_at) = self.link_bodies.iter().find(|(name, _, _)| name == link)?;
+        Some(self.body_pose(*h) * folded_at * offset)
     }
 
     /// Ground truth: the robot's links touching the world now, as (link, world id) pairs
