@@ -122,7 +122,7 @@ fn a_reduced_batch_of_six_kitchen_trials_passes_five() {
 /// the chair would park, so the chair parks beside it and the arm reaches across the table's
 /// front, past the bottle beside the goal. Run with `--ignored`.
 #[test]
-#[ignore = "obstacle scene: 8/30 succeed; the issue asks for 5/6"]
+#[ignore = "obstacle scene: 9/30 succeed; the issue asks for 5/6"]
 fn a_reduced_batch_of_six_obstacle_trials_passes_five() {
     let (ok, outcomes) = batch("obstacle.toml", 6);
     assert!(ok >= 5, "{ok}/6 succeeded: {outcomes:?}");
