@@ -266,6 +266,31 @@ fn avoidance_rates(
     rates
 }
 
+/// Whether the wrist can reach its place at `goal` (arm-base frame, m): the goal less the
+/// wrist-to-tool length along the approach heading `toward` (rad), within `reach_m` of the
+/// shoulder.
+fn wrist_within_reach(frames: &ArmFrames, goal: &Vector3<f64>, toward: f64, reach_m: f64) -> bool {
+    let wrist_to_tool =
+        (frames.tool.translation.vector - frames.links[5].translation.vector).norm();
+    let wrist_goal = goal - Vector3::new(toward.cos(), toward.sin(), 0.0) * wrist_to_tool;
+    (wrist_goal - frames.links[1].translation.vector).norm() <= reach_m
+}
+
+/// Vertical centring (m/s, up): holds the goal's centroid row `v` at `v_target`, the row that
+/// puts the paddles at the grasp height (the camera rides above the tool point: centring the
+/// goal exactly would lower the paddles into the goal's support), with a dead band of
+/// +/- `VERTICAL_DEAD_BAND` of the half height, at `z` m from the goal with gain `gain`. The
+/// grasp's IBVS sets the final height.
+fn vertical_centring(k: &CameraIntrinsics, v: f64, v_target: f64, z: f64, gain: f64) -> f64 {
+    let band = VERTICAL_DEAD_BAND * k.cy_px;
+    let excess = (v - v_target).abs() - band;
+    if excess > 0.0 {
+        -gain * (v - v_target).signum() * excess / k.fy_px * z
+    } else {
+        0.0
+    }
+}
+
 /// One approach cycle; `None` if the model has no eye-in-hand camera on the last arm link.
 pub fn approach_step(
     model: &RobotModel,
@@ -311,13 +336,8 @@ pub fn approach_step(
     let line_offset_m = input
         .approach_yaw_rad
         .map(|yaw| line_offset(&tool, &goal, yaw));
-    // The wrist must reach the goal less the wrist-to-tool length along the approach.
     let toward = input.approach_yaw_rad.unwrap_or(sight_heading);
-    let wrist_to_tool =
-        (frames.tool.translation.vector - frames.links[5].translation.vector).norm();
-    let wrist_goal = goal - Vector3::new(toward.cos(), toward.sin(), 0.0) * wrist_to_tool;
-    let within_reach =
-        (wrist_goal - frames.links[1].translation.vector).norm() <= p.arm_finish_reach_m;
+    let within_reach = wrist_within_reach(&frames, &goal, toward, p.arm_finish_reach_m);
     let line_up = line_offset_m.filter(|o| o.abs() <= LINE_UP_MAX_M);
     let arm_finish = input.hold_chair
         || (z <= p.arm_finish_m
@@ -342,19 +362,13 @@ pub fn approach_step(
     // ignores them: the chair is held).
     let distance_speed = (p.k_distance * (z - p.grasp_distance_m)).clamp(0.0, p.max_speed_m_s);
     let speed = distance_speed * chosen_clearance.min(ahead);
-    // Vertical centring holds the goal's centroid at the row that puts the paddles at the grasp
-    // height (the camera rides above the tool point: centring the goal exactly would lower
-    // the paddles into the goal's support), with a dead band of +/- VERTICAL_DEAD_BAND of the
-    // half height. The grasp's IBVS sets the final height.
-    let v_target =
-        centroid_row_for_grasp_height(k, -cam_in_tool.translation.y, input.goal_height_m, z);
-    let band = VERTICAL_DEAD_BAND * k.cy_px;
-    let excess = (v - v_target).abs() - band;
-    let vertical = if excess > 0.0 {
-        -p.k_vertical * (v - v_target).signum() * excess / k.fy_px * z
-    } else {
-        0.0
-    };
+    let vertical = vertical_centring(
+        k,
+        v,
+        centroid_row_for_grasp_height(k, -cam_in_tool.translation.y, input.goal_height_m, z),
+        z,
+        p.k_vertical,
+    );
     // The chair turns toward the chosen heading (the goal's, or a free zone's) while the
     // camera keeps turning toward the goal: the arm makes up the difference, so steering around
     // an obstacle does not lose the track.
