@@ -26,7 +26,8 @@ pub struct SimArgs {
     /// Arm joint rates r1,..,r7 (rad/s), through the Limiter.
     #[arg(long, allow_hyphen_values = true)]
     pub arm_rates: Option<String>,
-    /// Print JSON: {"t":..,"chair_pose":[x,y,theta],"joints":[..],"wheels":[left,right] (rad),"ir_volts":{..}}.
+    /// Print JSON: {"t":..,"chair_pose":[x,y,theta],"joints":[..],"wheels":[left,right],
+    /// "ir_volts":{..}} (wheels: encoder angles, rad).
     #[arg(long)]
     pub json: bool,
 }

@@ -11,6 +11,7 @@
 use nalgebra::{Isometry3, Point3};
 
 use super::potential_field::Footprint;
+use super::task::scaled_intrinsics;
 use crate::backend::StereoFrame;
 use crate::kinematics::arm_frames;
 use crate::model::{CameraIntrinsics, RobotModel, ARM_DOF};
@@ -75,14 +76,12 @@ impl StereoObstacles {
         q: &[f64; ARM_DOF],
         pair: &StereoFrame,
     ) -> Result<Vec<[f64; 2]>, VisionError> {
-        let (w, h) = (pair.left.width_px, pair.left.height_px);
-        let sx = f64::from(w) / f64::from(self.native.width_px);
-        let sy = f64::from(h) / f64::from(self.native.height_px);
+        let k = scaled_intrinsics(&self.native, pair.left.width_px, pair.left.height_px);
         let rig = StereoRig {
-            focal_px: self.native.fx_px * sx,
+            focal_px: k.fx_px,
             baseline_m: self.baseline_m,
         };
-        let principal = [self.native.cx_px * sx, self.native.cy_px * sy];
+        let principal = [k.cx_px, k.cy_px];
         let left_in_base = model.arm_base_in_chair
             * arm_frames(&model.arm, q).links[ARM_DOF - 1]
             * self.left_in_last;

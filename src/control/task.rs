@@ -111,9 +111,10 @@ const LIFT_M: f64 = 0.10;
 /// tool 5 cm short (kitchen seed 1); drawing back as it rises keeps it within reach.
 const LIFT_BACK_M: f64 = 0.08;
 /// In all (`LIFT_BACK_M` during the lift, the rest after it) the tool draws back this far along
-/// its horizontal approach axis before it heads for the delivery pose (m), so the held object clears the table's edge and what stands
-/// beside the goal. Going straight from the lift to the delivery pose, the held cereal box swept
-/// the bottle beside it off the table when the chair was parked at an angle.
+/// its horizontal approach axis before it heads for the delivery pose (m), so the held object
+/// clears the table's edge and what stands beside the goal. Going straight from the lift to the
+/// delivery pose, the held cereal box swept the bottle beside it off the table when the chair
+/// was parked at an angle.
 const RETRACT_M: f64 = 0.25;
 /// A lift waypoint the tool has come no nearer to by `LIFT_PROGRESS_M` for this long (s) is
 /// out of the arm's reach (the goal was grasped with the arm stretched): the lift goes on to

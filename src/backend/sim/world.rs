@@ -154,6 +154,17 @@ fn lock_casters(urdf: &mut rapier3d_urdf::urdf_rs::Robot) {
     }
 }
 
+/// The rigid body `link` rides on and its pose there, from `SimWorld::link_bodies`.
+fn body_in(
+    link_bodies: &[(String, RigidBodyHandle, Isometry3<f64>)],
+    link: &str,
+) -> Option<(RigidBodyHandle, Isometry3<f64>)> {
+    link_bodies
+        .iter()
+        .find(|(name, _, _)| name == link)
+        .map(|(_, body, offset)| (*body, *offset))
+}
+
 /// Friction of a robot link's colliders: drive tyres, caster tyres, gripper pads, the rest.
 fn friction_of(link: &str) -> f32 {
     if link.starts_with("wheel_") {
@@ -286,6 +297,16 @@ impl SimWorld {
                 }
             }
         }
+        // Every model link's rigid body and its pose there: its own, or the one it was folded into.
+        let mut link_bodies: Vec<(String, RigidBodyHandle, Isometry3<f64>)> = body_of_link
+            .iter()
+            .map(|(name, b)| (name.clone(), *b, Isometry3::identity()))
+            .collect();
+        for (name, f) in &folding.folded {
+            if let Some(b) = body_of_link.get(&f.link) {
+                link_bodies.push((name.clone(), *b, f.offset));
+            }
+        }
         // Wheel-floor contact: a ball of the tyre radius touches the floor at one point, as a
         // tyre's contact patch does. A flat cylinder would touch with both rims and scrub when
         // the chair turns in place. The cylinders still collide with everything else.
@@ -293,13 +314,8 @@ impl SimWorld {
             let Some(radius) = wheel_contacts(model, &l.name) else {
                 continue;
             };
-            let (body, offset) = match (body_of_link.get(&l.name), folding.folded.get(&l.name)) {
-                (Some(b), _) => (*b, Isometry3::identity()),
-                (None, Some(f)) => match body_of_link.get(&f.link) {
-                    Some(b) => (*b, f.offset),
-                    None => continue,
-                },
-                (None, None) => continue,
+            let Some((body, offset)) = body_in(&link_bodies, &l.name) else {
+                continue;
             };
             physics.insert_collider(
                 ColliderBuilder::ball(radius as f32)
@@ -338,22 +354,8 @@ impl SimWorld {
             slot(&model.gripper.paddles[0].name, JointAxis::LinX)?,
             slot(&model.gripper.paddles[1].name, JointAxis::LinX)?,
         ];
-        // Every model link's rigid body and its pose there: its own, or the one it was folded into.
-        let mut link_bodies: Vec<(String, RigidBodyHandle, Isometry3<f64>)> = body_of_link
-            .iter()
-            .map(|(name, b)| (name.clone(), *b, Isometry3::identity()))
-            .collect();
-        for (name, f) in &folding.folded {
-            if let Some(b) = body_of_link.get(&f.link) {
-                link_bodies.push((name.clone(), *b, f.offset));
-            }
-        }
-        link_bodies.sort_by(|a, b| a.0.cmp(&b.0));
         let body = |name: &str| {
-            link_bodies
-                .iter()
-                .find(|(n, _, _)| n == name)
-                .map(|(_, b, offset)| (*b, *offset))
+            body_in(&link_bodies, name)
                 .ok_or_else(|| device(format!("link {name} has no rigid body")))
         };
         let (chassis, _) = body(&model.root_link)?;
@@ -562,8 +564,8 @@ impl SimWorld {
             Some(m) => (m.body.as_str(), m.offset),
             None => (frame, Isometry3::identity()),
         };
-        let (_, h, folded_at) = self.link_bodies.iter().find(|(name, _, _)| name == link)?;
-        Some(self.body_pose(*h) * folded_at * offset)
+        let (h, folded_at) = body_in(&self.link_bodies, link)?;
+        Some(self.body_pose(h) * folded_at * offset)
     }
 
     /// Ground truth: the robot's links touching the world now, as (link, world id) pairs
