@@ -123,9 +123,18 @@ fn obstacle_blocks_the_straight_path() {
     let o = &s.obstacles[0];
     let goal_x = s.goal().unwrap().position_m[0];
     assert!(o.center_m[0] > s.start.x_m && o.center_m[0] < goal_x);
-    // The box covers y = 0 (the straight line), leaving more room on one side.
-    assert!((o.center_m[1] - o.size_m[1] / 2.0) < 0.0 && (o.center_m[1] + o.size_m[1] / 2.0) > 0.0);
-    assert!(o.center_m[1].abs() > 0.05);
+    // The box stands in the chair's footprint swept along the straight line, off to the left
+    // so that the way round on the right is the shorter.
+    let fp = wmra::control::potential_field::Footprint::default();
+    let (right, left) = (
+        o.center_m[1] - o.size_m[1] / 2.0,
+        o.center_m[1] + o.size_m[1] / 2.0,
+    );
+    assert!(right < fp.left_m && left > -fp.right_m);
+    assert!(o.center_m[1] > 0.05);
+    // The chair has passed it when it parks: its rear (base_link parks about 1.1 m before the
+    // goal) is beyond the box's far side.
+    assert!(o.center_m[0] + o.size_m[0] / 2.0 < goal_x - 1.1 - fp.rear_m);
 }
 
 #[test]

@@ -118,11 +118,8 @@ fn a_reduced_batch_of_six_kitchen_trials_passes_five() {
     assert!(ok >= 5, "{ok}/6 succeeded: {outcomes:?}");
 }
 
-/// The same on the obstacle scene. Not met yet (30 trials: 10 succeed): the box stands where
-/// the chair would park, so the chair parks beside it and the arm reaches across the table's
-/// front, past the bottle beside the goal. Run with `--ignored`.
+/// The same on the obstacle scene (30 trials: 29 succeed).
 #[test]
-#[ignore = "obstacle scene: 9/30 succeed; the issue asks for 5/6"]
 fn a_reduced_batch_of_six_obstacle_trials_passes_five() {
     let (ok, outcomes) = batch("obstacle.toml", 6);
     assert!(ok >= 5, "{ok}/6 succeeded: {outcomes:?}");

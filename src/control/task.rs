@@ -2,11 +2,14 @@
 //! `AwaitSelection -> Approach -> Grasp -> Close -> Lift -> Deliver -> Done`, with `Halted`
 //! stopping the robot and asking the operator to select the goal again.
 
+use std::collections::VecDeque;
+
 use nalgebra::{Isometry3, Translation3, Vector3};
 
 use super::approach::{approach_step, camera_in_tool, ApproachInput, ApproachParams};
 use super::cartesian::{move_tool_toward, CartesianGains};
 use super::distance::{distance_from_ellipse, DistanceEstimator, DistanceMode};
+use super::elbow::elbow_lift_rates;
 use super::obstacle_map::{MapParams, ObstacleMap};
 use super::odometry::Odometry;
 use super::operator::Prompt;
@@ -17,6 +20,7 @@ use crate::backend::{CameraFrame, Command, GripperCommand, Observation};
 use crate::kinematics::{solve_wln, tool_pose, SrParams, Twist, UserWeights};
 use crate::model::{CameraIntrinsics, RobotModel};
 use crate::trial::report::{VelocityRow, WeightsRow};
+use crate::vision::homography_pose::goal_view_yaw;
 use crate::vision::{
     camera_twist_to_tool, match_goal, CamShiftTracker, GoalImage, IbvsController, PixelRect,
     TrackUpdate,
@@ -141,6 +145,13 @@ const PRE_GRASP_STANDOFF_M: f64 = 0.08;
 /// The object stands upright and the approach is level: IBVS servos the translations and the
 /// yaw about the camera's vertical (optical y) and holds pitch and roll.
 const LEVEL_GRASP_AXES: [bool; 6] = [true, true, true, false, true, false];
+/// Dead band of the IBVS turn on the goal view's yaw (rad): the camera turns at the gain times
+/// what the median of the last `VIEW_YAW_FRAMES` homography yaws exceeds this by. A face seen
+/// head-on gives a yaw with a spread of about 2 deg per frame; turning on every frame's yaw kept
+/// the arm turning and IBVS from settling (12 of 30 kitchen grasps timed out).
+const VIEW_YAW_BAND_RAD: f64 = 2.0 * std::f64::consts::PI / 180.0;
+/// SIFT frames whose homography yaws the median is taken over (1 s at 5 Hz).
+const VIEW_YAW_FRAMES: usize = 5;
 /// The grasp phase begins only with the goal within this fraction of the image width of the
 /// centre (the approach keeps turning toward it until then).
 const CENTRED_FRACTION: f64 = 0.08;
@@ -150,8 +161,12 @@ const SIFT_PERIOD_S: f64 = 0.2;
 /// A frame stamped this much before the next SIFT time still counts as on time (s): less than
 /// the 50 ms between two control ticks, more than the rounding of a clock summed from steps.
 const SIFT_EARLY_S: f64 = 0.01;
-/// Half-size of the CamShift selection window (px, at the frame's resolution).
-const SELECT_HALF_PX: u32 = 12;
+/// Half-size of the CamShift selection window (px, at the frame's resolution): 11 x 11 px at
+/// 320 x 240 (the thesis's Appendix A selects 5 x 5). The hue histogram must come from the goal
+/// alone: with a 25 x 25 window, a goal 2.3 m away (8 px wide) shared it with the wooden table
+/// under it, and CamShift grew onto the table (its ellipse 100 x 250 px, the apparent-size
+/// cue 0.23 m, the grasp begun at once) in 3 of 8 trials of the obstacle scene.
+const SELECT_HALF_PX: u32 = 5;
 
 /// Which frames the grasp phase runs SIFT on: the first one of the phase, then the first one
 /// stamped `SIFT_PERIOD_S` or more after the previous SIFT frame (less `SIFT_EARLY_S`). With the
@@ -215,6 +230,8 @@ pub struct TaskMachine {
     /// Which grasp-phase frames SIFT runs on.
     sift: SiftCadence,
     ibvs_error: Option<f64>,
+    /// The goal view's yaw from the latest SIFT frames' homographies (rad), newest last.
+    view_yaws: VecDeque<f64>,
     /// True while servoing to the pre-grasp standoff, false for the final approach.
     pre_grasp: bool,
     /// Index of the gripper IR sensor in `Observation::ir_volts`.
@@ -315,6 +332,7 @@ impl TaskMachine {
             last_match_region: None,
             sift: SiftCadence::starting(0.0),
             ibvs_error: None,
+            view_yaws: VecDeque::new(),
             pre_grasp: true,
             gripper_ir,
             platform,
@@ -411,6 +429,7 @@ impl TaskMachine {
     /// the camera's view (after teleoperation, or in tests of the grasp alone).
     pub fn begin_grasp(&mut self, t_s: f64) {
         self.ibvs.reset();
+        self.view_yaws.clear();
         self.pre_grasp = true;
         self.last_match_t = t_s;
         self.sift = SiftCadence::starting(t_s);
@@ -626,7 +645,7 @@ impl TaskMachine {
                 Ok(m) if m.pairs.len() >= 4 => {
                     self.last_match_t = obs.t_s;
                     self.last_match_region = region_around(&m.pairs, frame);
-                    self.grasp_twist = self.ibvs_twist(model, obs, frame, &m.pairs);
+                    self.grasp_twist = self.ibvs_twist(model, obs, frame, &m.pairs, m.homography);
                 }
                 _ => {
                     // Search the whole frame next time.
@@ -657,8 +676,9 @@ impl TaskMachine {
             &arm_only,
             &SrParams::default(),
         );
+        let elbow = elbow_lift_rates(&model.arm, &obs.arm_q_rad);
         Command {
-            arm_rates_rad_s: std::array::from_fn(|i| sol.rates[i]),
+            arm_rates_rad_s: std::array::from_fn(|i| sol.rates[i] + elbow[i]),
             gripper: GripperCommand::Open,
             ..Command::stop()
         }
@@ -672,6 +692,7 @@ impl TaskMachine {
         obs: &Observation,
         frame: &CameraFrame,
         pairs: &[([f64; 2], [f64; 2])],
+        homography: Option<[[f64; 3]; 3]>,
     ) -> Option<Twist> {
         let native = model.sensors.camera("camera_optical")?.intrinsics;
         let k = scaled_intrinsics(&native, frame.width_px, frame.height_px);
@@ -699,8 +720,42 @@ impl TaskMachine {
             .update(volts, None)
             .unwrap_or(self.config.grasp_depth_m)
             .max(self.config.grasp_depth_m * 0.5);
-        let out = self.ibvs.step(&current, &desired, depth, &k).ok()?;
+        // At the standoff, the yaw back to the goal view from the homographies (the points'
+        // least squares leave it loose: see `homography_pose`); the translations servo the rest.
+        if let Some(yaw) = homography.and_then(|h| goal_view_yaw(&h, &k)) {
+            if self.view_yaws.len() == VIEW_YAW_FRAMES {
+                self.view_yaws.pop_front();
+            }
+            self.view_yaws.push_back(yaw);
+        }
+        let yaw = median(&self.view_yaws);
+        let out = if !self.pre_grasp {
+            // The final approach only translates: the yaw was aligned at the standoff (a late
+            // turn there, once the homography's yaw sharpened near the face, set the error back
+            // from 0.003 to 0.06).
+            self.ibvs
+                .step_with_rotation(&current, &desired, depth, &k, [0.0; 3])
+                .ok()?
+        } else if let Some(yaw) = yaw {
+            let beyond = yaw.signum() * (yaw.abs() - VIEW_YAW_BAND_RAD).max(0.0);
+            let turn = [0.0, self.ibvs.gain_per_s * beyond, 0.0];
+            self.ibvs
+                .step_with_rotation(&current, &desired, depth, &k, turn)
+                .ok()?
+        } else {
+            self.ibvs.step(&current, &desired, depth, &k).ok()?
+        };
         self.ibvs_error = Some(out.error_norm);
+        tracing::debug!(
+            t_s = obs.t_s,
+            pairs = pairs.len(),
+            yaw_deg = ?yaw.map(f64::to_degrees),
+            error = out.error_norm,
+            depth_m = depth,
+            twist_camera = ?out.twist_camera.map(|v| (v * 1e4).round() / 1e4),
+            q_deg = ?obs.arm_q_rad.map(|q| (q.to_degrees() * 10.0).round() / 10.0),
+            "IBVS"
+        );
         if out.converged && self.pre_grasp {
             tracing::info!(t_s = obs.t_s, "IBVS: at the pre-grasp standoff");
             self.pre_grasp = false;
@@ -779,7 +834,11 @@ impl TaskMachine {
         let Some(target) = self.lift_target else {
             return Command::stop();
         };
-        let (command, error) = self.hold_and_move(model, obs, &target);
+        let (mut command, error) = self.hold_and_move(model, obs, &target);
+        let elbow = elbow_lift_rates(&model.arm, &obs.arm_q_rad);
+        for (rate, up) in command.arm_rates_rad_s.iter_mut().zip(elbow) {
+            *rate += up;
+        }
         if error < self.lift_best.0 - LIFT_PROGRESS_M {
             self.lift_best = (error, obs.t_s);
         }
@@ -822,6 +881,21 @@ impl TaskMachine {
         }
         command
     }
+}
+
+/// The median of `values` (`None` when empty).
+fn median(values: &VecDeque<f64>) -> Option<f64> {
+    let mut v: Vec<f64> = values.iter().copied().filter(|x| x.is_finite()).collect();
+    if v.is_empty() {
+        return None;
+    }
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    Some(if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    })
 }
 
 /// The tool's approach axis (its z) made horizontal (arm-base frame, unit; zero if vertical).

@@ -9,6 +9,7 @@ mod chair;
 mod forward;
 mod jacobian;
 mod joint_limits;
+mod null_space;
 mod sr_inverse;
 mod weights;
 mod wln;
@@ -18,6 +19,7 @@ pub use chair::{chair_columns, chair_jacobian, wheel_jacobian, wheel_rate_matrix
 pub use forward::{arm_frames, tool_pose, ArmFrames};
 pub use jacobian::{arm_jacobian, arm_jacobian_from_frames};
 pub use joint_limits::{joint_limit_criterion, joint_limit_gradient};
+pub use null_space::{frame_height_gradient, null_space_rates};
 pub use sr_inverse::{manipulability, sr_damping, wln_sr_solve, SrParams};
 pub use weights::{weight_diagonal, UserWeights};
 pub use wln::{solve_wln, WlnSolution};

@@ -210,6 +210,13 @@ pub fn run_trial(
 ) -> Result<TrialOutcome, TrialError> {
     let scenario = base.randomized(opts.seed);
     let goal = scenario.goal().ok_or(TrialError::NoGoal)?.clone();
+    tracing::debug!(
+        start = ?scenario.start,
+        goal = %goal.id,
+        position_m = ?goal.position_m,
+        yaw_rad = goal.yaw_rad,
+        "randomized trial"
+    );
     let mut sim = match opts.stereo {
         Some(stereo) => {
             SimBackend::with_stereo(model.clone(), &scenario, base_dir, opts.camera, stereo)?

@@ -251,7 +251,39 @@ impl IbvsController {
         depth_m: f64,
         intrinsics: &CameraIntrinsics,
     ) -> Result<IbvsOutput, VisionError> {
-        let result = self.compute(current_px, desired_px, depth_m, intrinsics);
+        let result = self.compute(current_px, desired_px, depth_m, intrinsics, None);
+        self.count_calm(result)
+    }
+
+    /// One cycle whose rotation is given: the camera turns at `omega_camera` (rad/s, optical
+    /// frame; e.g. toward the goal view's yaw from the homography), saturated, and the
+    /// translations servo what the turn leaves of the error (partitioned IBVS, Corke and
+    /// Hutchinson 2001): `v = -L_v^+ (lambda e + L_w w)`, the `L_v`, `L_w` the translational and
+    /// rotational columns of eq. 4.7 (held translations solved out as in [`Self::step`]).
+    /// Inputs, errors and the convergence test as [`Self::step`], on the whole twist.
+    pub fn step_with_rotation(
+        &mut self,
+        current_px: &[[f64; 2]],
+        desired_px: &[[f64; 2]],
+        depth_m: f64,
+        intrinsics: &CameraIntrinsics,
+        omega_camera: [f64; 3],
+    ) -> Result<IbvsOutput, VisionError> {
+        let result = self.compute(
+            current_px,
+            desired_px,
+            depth_m,
+            intrinsics,
+            Some(Vector3::from(omega_camera)),
+        );
+        self.count_calm(result)
+    }
+
+    /// The convergence count after a cycle's result.
+    fn count_calm(
+        &mut self,
+        result: Result<(Vector6<f64>, f64), VisionError>,
+    ) -> Result<IbvsOutput, VisionError> {
         match result {
             Ok((twist, error_norm)) => {
                 let calm = twist.fixed_rows::<3>(0).norm() < CONVERGED_LINEAR_M_S
@@ -270,13 +302,15 @@ impl IbvsController {
         }
     }
 
-    /// Eq. 4.5-4.8 and 4.4 with saturation; returns the twist and the error norm.
+    /// Eq. 4.5-4.8 and 4.4 with saturation (or, with `omega`, the partitioned law of
+    /// [`Self::step_with_rotation`]); returns the twist and the error norm.
     fn compute(
         &self,
         current_px: &[[f64; 2]],
         desired_px: &[[f64; 2]],
         depth_m: f64,
         intrinsics: &CameraIntrinsics,
+        omega: Option<Vector3<f64>>,
     ) -> Result<(Vector6<f64>, f64), VisionError> {
         if current_px.len() < MIN_POINTS {
             return Err(VisionError::BadServoInput(format!(
@@ -310,6 +344,21 @@ impl IbvsController {
             return Err(VisionError::BadServoInput("non-finite feature".into()));
         }
         let mut l = stacked_interaction_matrix(&s, &vec![depth_m; s.len()])?;
+        if let Some(w) = omega {
+            let mut turn = Vector6::zeros();
+            turn.fixed_rows_mut::<3>(3).copy_from(&w);
+            let w = self.limits.saturate(&turn).fixed_rows::<3>(3).into_owned();
+            let leftover = self.gain_per_s * &e + l.columns(3, 3) * w;
+            l.columns_mut(3, 3).fill(0.0);
+            for (c, servoed) in self.axes.iter().enumerate().take(3) {
+                if !servoed {
+                    l.column_mut(c).fill(0.0);
+                }
+            }
+            let mut v = control_law(&l, &leftover, 1.0)?;
+            v.fixed_rows_mut::<3>(3).copy_from(&w);
+            return Ok((self.limits.saturate(&v), e.norm()));
+        }
         // A held axis is solved out: its column of L is zero, so L+ gives it no velocity and
         // the other axes take up its share.
         for (c, servoed) in self.axes.iter().enumerate() {

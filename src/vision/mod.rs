@@ -11,6 +11,7 @@
 pub mod camshift;
 pub mod disparity;
 pub mod goal_db;
+pub mod homography_pose;
 pub mod ibvs;
 pub mod image;
 pub mod matcher;
