@@ -1,8 +1,11 @@
 //! The elbow kept up while the arm works over the goal's support (not in the thesis). The arm
 //! is mounted low beside the seat and reaches up over a table's edge; left to the weighted
-//! least-norm solution the elbow sank to the table top's height and the forearm (arm_link_5)
-//! struck the table's edge during the grasp (1 of 30 kitchen and 6 of 30 obstacle trials). The
-//! arm's self-motion raises it without moving the tool.
+//! least-norm solution the elbow can sink to the table top's height, and the forearm
+//! (arm_link_5) then strikes the table's edge. The arm's self-motion raises it without moving
+//! the tool. Measured over 30 trials each: the success rate is unchanged (kitchen 30/30,
+//! obstacle 29/30 with and without), the mean task time falls from 44.0 to 41.8 s (kitchen) and
+//! from 81.7 to 49.8 s (obstacle). With a stiffer friction solver (4 PGS iterations, not kept)
+//! it turned 3 of 7 forearm strikes into successes.
 
 use crate::kinematics::{arm_frames, frame_height_gradient, null_space_rates};
 use crate::model::{ArmChain, ARM_DOF};

@@ -148,7 +148,8 @@ const LEVEL_GRASP_AXES: [bool; 6] = [true, true, true, false, true, false];
 /// Dead band of the IBVS turn on the goal view's yaw (rad): the camera turns at the gain times
 /// what the median of the last `VIEW_YAW_FRAMES` homography yaws exceeds this by. A face seen
 /// head-on gives a yaw with a spread of about 2 deg per frame; turning on every frame's yaw kept
-/// the arm turning and IBVS from settling (12 of 30 kitchen grasps timed out).
+/// the arm turning and IBVS from settling (12 of 30 kitchen grasps timed out, measured with
+/// the 4-PGS-iteration solver that was not kept).
 const VIEW_YAW_BAND_RAD: f64 = 2.0 * std::f64::consts::PI / 180.0;
 /// SIFT frames whose homography yaws the median is taken over (1 s at 5 Hz).
 const VIEW_YAW_FRAMES: usize = 5;
