@@ -85,6 +85,46 @@ fn an_obstacle_ahead_left_steers_the_chair_right_and_it_keeps_to_that_side() {
     }
 }
 
+/// Fixed bug: beside the obstacle scene's box (its side 12 cm from the chair's left, from
+/// 0.3 m behind the axle to 0.1 m ahead of it), every zone was blocked: any turn in place swept
+/// a corner of the chair into the box. The chair halted and the trial failed after three
+/// re-selections, though the way straight on was open.
+#[test]
+fn beside_a_box_with_every_turn_blocked_the_chair_drives_straight_on() {
+    let side: Vec<[f64; 2]> = (0..=8)
+        .map(|i| [-0.3 + 0.05 * f64::from(i), 0.49])
+        .collect();
+    let p = FieldParams::default();
+    let field = zone_field(&side, 0.38, &p);
+    // Every zone within the 80 deg the steering may deviate from the goal is blocked.
+    let candidates = (0..field.repulsion.len())
+        .filter(|&i| (field.heading_rad[i] - 0.38).abs() <= 80f64.to_radians());
+    assert!(
+        candidates.clone().count() > 0
+            && candidates
+                .clone()
+                .all(|i| field.repulsion[i] >= p.blocked()),
+        "every zone should be blocked: {:?}",
+        field.repulsion
+    );
+    match steer_among(&side, 0.38, Some(Side::Right)) {
+        Steering::Heading {
+            heading_rad, side, ..
+        } => {
+            assert_eq!(heading_rad, 0.0);
+            assert_eq!(side, Some(Side::Right));
+        }
+        Steering::Blocked => panic!("straight on is open"),
+    }
+    // With the way ahead shut too, it is blocked.
+    let mut boxed = side.clone();
+    boxed.extend((-6..=6).map(|i| [0.75, 0.05 * f64::from(i)]));
+    assert_eq!(
+        steer_among(&boxed, 0.38, Some(Side::Right)),
+        Steering::Blocked
+    );
+}
+
 #[test]
 fn the_side_is_the_shorter_detour_not_the_zone_that_wins_by_a_hair() {
     // The regression: a box seen only left of the centre line (the front-left sensor's hits),

@@ -244,6 +244,17 @@ pub fn steer(
     });
     let committed = side.and_then(|side| best_of(&|i| side_of(i) != Some(opposite(side))));
     let Some(best) = committed.or(best_any) else {
+        // Beside an obstacle any turn in place can sweep a corner of the chair into it while
+        // the way straight on is open: then drive straight on (the chair was halted beside the
+        // obstacle scene's box, its left side 12 cm from it, every zone blocked).
+        let ahead = free_distance(obstacles_m, 0.0, p);
+        if repulsion(ahead, p) < blocked && goal_heading.abs() <= MAX_DEVIATION_RAD {
+            return Steering::Heading {
+                heading_rad: 0.0,
+                clearance: clearance(ahead, p),
+                side: commit,
+            };
+        }
         return Steering::Blocked;
     };
     Steering::Heading {
