@@ -22,8 +22,8 @@ use crate::model::{CameraIntrinsics, RobotModel};
 use crate::trial::report::{VelocityRow, WeightsRow};
 use crate::vision::homography_pose::goal_view_yaw;
 use crate::vision::{
-    camera_twist_to_tool, match_goal, CamShiftTracker, GoalImage, IbvsController, PixelRect,
-    TrackUpdate,
+    camera_twist_to_tool, match_goal, CamShiftTracker, GoalImage, IbvsController, IbvsOutput,
+    PixelRect, TrackUpdate,
 };
 
 /// Why the task halted.
@@ -721,31 +721,7 @@ impl TaskMachine {
             .update(volts, None)
             .unwrap_or(self.config.grasp_depth_m)
             .max(self.config.grasp_depth_m * 0.5);
-        // At the standoff, the yaw back to the goal view from the homographies (the points'
-        // least squares leave it loose: see `homography_pose`); the translations servo the rest.
-        if let Some(yaw) = homography.and_then(|h| goal_view_yaw(&h, &k)) {
-            if self.view_yaws.len() == VIEW_YAW_FRAMES {
-                self.view_yaws.pop_front();
-            }
-            self.view_yaws.push_back(yaw);
-        }
-        let yaw = median(&self.view_yaws);
-        let out = if !self.pre_grasp {
-            // The final approach only translates: the yaw was aligned at the standoff (a late
-            // turn there, once the homography's yaw sharpened near the face, set the error back
-            // from 0.003 to 0.06).
-            self.ibvs
-                .step_with_rotation(&current, &desired, depth, &k, [0.0; 3])
-                .ok()?
-        } else if let Some(yaw) = yaw {
-            let beyond = yaw.signum() * (yaw.abs() - VIEW_YAW_BAND_RAD).max(0.0);
-            let turn = [0.0, self.ibvs.gain_per_s * beyond, 0.0];
-            self.ibvs
-                .step_with_rotation(&current, &desired, depth, &k, turn)
-                .ok()?
-        } else {
-            self.ibvs.step(&current, &desired, depth, &k).ok()?
-        };
+        let (out, yaw) = self.servo(&current, &desired, depth, &k, homography)?;
         self.ibvs_error = Some(out.error_norm);
         tracing::debug!(
             t_s = obs.t_s,
@@ -772,6 +748,45 @@ impl TaskMachine {
         let v = tool.rotation * Vector3::new(t[0], t[1], t[2]);
         let w = tool.rotation * Vector3::new(t[3], t[4], t[5]);
         Some(Twist::new(v.x, v.y, v.z, w.x, w.y, w.z))
+    }
+
+    /// One IBVS cycle of the grasp on the matched points: at the standoff with the yaw back to
+    /// the goal view from the homographies (the points' least squares leave it loose: see
+    /// `homography_pose`) and the translations servoing the rest, or, without a homography yet,
+    /// the thesis's least squares; on the final approach translations only. Returns the cycle's
+    /// output and the median yaw (rad).
+    fn servo(
+        &mut self,
+        current: &[[f64; 2]],
+        desired: &[[f64; 2]],
+        depth: f64,
+        k: &CameraIntrinsics,
+        homography: Option<[[f64; 3]; 3]>,
+    ) -> Option<(IbvsOutput, Option<f64>)> {
+        if let Some(yaw) = homography.and_then(|h| goal_view_yaw(&h, k)) {
+            if self.view_yaws.len() == VIEW_YAW_FRAMES {
+                self.view_yaws.pop_front();
+            }
+            self.view_yaws.push_back(yaw);
+        }
+        let yaw = median(&self.view_yaws);
+        let out = if !self.pre_grasp {
+            // The final approach only translates: the yaw was aligned at the standoff (a late
+            // turn there, once the homography's yaw sharpened near the face, set the error back
+            // from 0.003 to 0.06).
+            self.ibvs
+                .step_with_rotation(current, desired, depth, k, [0.0; 3])
+                .ok()?
+        } else if let Some(yaw) = yaw {
+            let beyond = yaw.signum() * (yaw.abs() - VIEW_YAW_BAND_RAD).max(0.0);
+            let turn = [0.0, self.ibvs.gain_per_s * beyond, 0.0];
+            self.ibvs
+                .step_with_rotation(current, desired, depth, k, turn)
+                .ok()?
+        } else {
+            self.ibvs.step(current, desired, depth, k).ok()?
+        };
+        Some((out, yaw))
     }
 
     fn close(&mut self, model: &RobotModel, obs: &Observation) -> Command {
