@@ -344,21 +344,22 @@ impl IbvsController {
             return Err(VisionError::BadServoInput("non-finite feature".into()));
         }
         let mut l = stacked_interaction_matrix(&s, &vec![depth_m; s.len()])?;
-        if let Some(w) = omega {
-            let mut turn = Vector6::zeros();
-            turn.fixed_rows_mut::<3>(3).copy_from(&w);
-            let w = self.limits.saturate(&turn).fixed_rows::<3>(3).into_owned();
-            let leftover = self.gain_per_s * &e + l.columns(3, 3) * w;
-            l.columns_mut(3, 3).fill(0.0);
-            for (c, servoed) in self.axes.iter().enumerate().take(3) {
-                if !servoed {
-                    l.column_mut(c).fill(0.0);
-                }
+        let e_norm = e.norm();
+        // A given turn (saturated) moves its share of the image motion to the right-hand side
+        // and its columns out of L: the translations then servo `lambda e + L_w w`.
+        let turn = omega.map(|w| {
+            let mut t = Vector6::zeros();
+            t.fixed_rows_mut::<3>(3).copy_from(&w);
+            self.limits.saturate(&t).fixed_rows::<3>(3).into_owned()
+        });
+        let (rhs, gain) = match turn {
+            Some(w) => {
+                let rhs = self.gain_per_s * &e + l.columns(3, 3) * w;
+                l.columns_mut(3, 3).fill(0.0);
+                (rhs, 1.0)
             }
-            let mut v = control_law(&l, &leftover, 1.0)?;
-            v.fixed_rows_mut::<3>(3).copy_from(&w);
-            return Ok((self.limits.saturate(&v), e.norm()));
-        }
+            None => (e, self.gain_per_s),
+        };
         // A held axis is solved out: its column of L is zero, so L+ gives it no velocity and
         // the other axes take up its share.
         for (c, servoed) in self.axes.iter().enumerate() {
@@ -366,8 +367,11 @@ impl IbvsController {
                 l.column_mut(c).fill(0.0);
             }
         }
-        let v = control_law(&l, &e, self.gain_per_s)?;
-        Ok((self.limits.saturate(&v), e.norm()))
+        let mut v = control_law(&l, &rhs, gain)?;
+        if let Some(w) = turn {
+            v.fixed_rows_mut::<3>(3).copy_from(&w);
+        }
+        Ok((self.limits.saturate(&v), e_norm))
     }
 }
 
