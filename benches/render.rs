@@ -1,7 +1,8 @@
 //! Camera cost: render + read-back of the eye-in-hand view at the scenario start, for each
-//! shipped scene at 640x480 and 320x240, and of one Bumblebee2 stereo pair (left + right) in
-//! the kitchen at 648x488 and 324x244. Prints frames (pairs) per second besides criterion's
-//! report.
+//! shipped scene at 640x480 and 320x240; of the goal view (the camera at the goal object's grasp
+//! pose, the close-up the grasp phase sees) at 320x240; and of one Bumblebee2 stereo pair (left +
+//! right) in the kitchen at 648x488 and 324x244. Prints frames (pairs) per second besides
+//! criterion's report.
 
 use std::hint::black_box;
 use std::path::Path;
@@ -12,6 +13,7 @@ use wmra::backend::sim::render::{render_world, CameraView, RenderScene, Renderer
 use wmra::backend::sim::scene::Scenario;
 use wmra::backend::sim::SimWorld;
 use wmra::model::RobotModel;
+use wmra::trial::grasp_plan::grasp_plan;
 
 const SCENES: [&str; 3] = ["kitchen", "obstacle", "shelf"];
 const SIZES: [(u32, u32); 2] = [(640, 480), (320, 240)];
@@ -47,13 +49,33 @@ fn view(s: &Setup, optical: &str, (w, h): (u32, u32)) -> CameraView {
     }
 }
 
+/// The eye camera at the goal object's grasp pose (approached from the scenario's start).
+fn goal_view(s: &Setup, (w, h): (u32, u32)) -> CameraView {
+    let goal = s.scenario.goal().expect("scene has a goal");
+    let pose = s.world.object_pose(&goal.id).expect("goal pose");
+    let start = [s.scenario.start.x_m, s.scenario.start.y_m];
+    let plan = grasp_plan(&s.model, goal, &pose, start).expect("goal graspable");
+    CameraView {
+        pose_in_world: plan.camera_in_world,
+        ..view(s, "camera_optical", (w, h))
+    }
+}
+
 fn render(c: &mut Criterion) {
     let mut renderer = Renderer::new().unwrap_or_else(|e| panic!("{e}"));
     println!("render: adapter {}", renderer.adapter_info());
     for name in SCENES {
         let s = setup(&renderer, name);
-        for size in SIZES {
-            let v = view(&s, "camera_optical", size);
+        let views = SIZES
+            .iter()
+            .map(|&size| {
+                (
+                    format!("{}x{}", size.0, size.1),
+                    view(&s, "camera_optical", size),
+                )
+            })
+            .chain([("goal view 320x240".to_string(), goal_view(&s, (320, 240)))]);
+        for (label, v) in views {
             let mut frame = || {
                 render_world(&mut renderer, &s.scene, &s.world, &s.model, &s.scenario, &v)
                     .expect("renders")
@@ -65,11 +87,8 @@ fn render(c: &mut Criterion) {
                 black_box(frame());
             }
             let fps = f64::from(n) / start.elapsed().as_secs_f64();
-            println!(
-                "render {name} {}x{}: {fps:.1} FPS (render + read-back)",
-                size.0, size.1
-            );
-            c.bench_function(&format!("render {name} {}x{}", size.0, size.1), |b| {
+            println!("render {name} {label}: {fps:.1} FPS (render + read-back)");
+            c.bench_function(&format!("render {name} {label}"), |b| {
                 b.iter(|| black_box(frame()))
             });
         }

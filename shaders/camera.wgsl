@@ -18,7 +18,7 @@ struct Draw {
     model_view: mat4x4<f32>,
     // Albedo (linear RGB), multiplied by the texture.
     color: vec4<f32>,
-    // Texture-coordinate scale (x, y), specular strength, Blinn-Phong exponent.
+    // Texture-coordinate scale (x, y), specular strength, Blinn-Phong exponent (a whole number below 64).
     params: vec4<f32>,
 };
 
@@ -54,6 +54,22 @@ struct FsOut {
     @location(1) depth: vec4<f32>,
 };
 
+// x^e for a whole exponent e in 0..63 by binary powering, without branches: the same value as
+// pow(x, f32(e)) to float rounding, at a fraction of the cost on a CPU renderer (pow is
+// exp2(e log2 x) per fragment).
+fn whole_pow(x: f32, e: u32) -> f32 {
+    let x2 = x * x;
+    let x4 = x2 * x2;
+    let x8 = x4 * x4;
+    let x16 = x8 * x8;
+    let x32 = x16 * x16;
+    let low = select(1.0, x, (e & 1u) != 0u) * select(1.0, x2, (e & 2u) != 0u)
+        * select(1.0, x4, (e & 4u) != 0u);
+    let high = select(1.0, x8, (e & 8u) != 0u) * select(1.0, x16, (e & 16u) != 0u)
+        * select(1.0, x32, (e & 32u) != 0u);
+    return low * high;
+}
+
 @fragment
 fn fs_main(in: VsOut) -> FsOut {
     let n = normalize(in.n_cam);
@@ -61,11 +77,12 @@ fn fs_main(in: VsOut) -> FsOut {
     let albedo = draw.color.rgb * textureSample(albedo_tex, albedo_sampler, in.uv).rgb;
     var lit = frame.ambient.rgb * albedo;
     let count = u32(frame.ambient.w);
+    let shininess = u32(draw.params.w);
     for (var i = 0u; i < count; i = i + 1u) {
         let l = normalize(frame.light_pos[i].xyz - in.p_cam);
         let diffuse = max(dot(n, l), 0.0);
         let h = normalize(l + v);
-        let specular = select(0.0, pow(max(dot(n, h), 0.0), draw.params.w), diffuse > 0.0);
+        let specular = select(0.0, whole_pow(max(dot(n, h), 0.0), shininess), diffuse > 0.0);
         lit = lit + frame.light_color[i].rgb * (albedo * diffuse + vec3<f32>(draw.params.z * specular));
     }
     var out: FsOut;

@@ -271,11 +271,16 @@ impl Renderer {
                     pose: pose.to_string(),
                 });
             }
-            let mut bytes = floats(&isometry_matrix(&(world_to_cam * pose)));
+            let model_view = world_to_cam * pose;
+            let mut bytes = floats(&isometry_matrix(&model_view));
             bytes.extend(floats(&d.color));
             bytes.extend(floats(&d.params));
-            visible.push((d, bytes));
+            visible.push((d, bytes, distance_to_bounds(&model_view, d.bounds)));
         }
+        // Nearest first, so the depth test rejects hidden fragments before they are shaded
+        // (a CPU renderer's cost is mostly shading). The image is the same in any order, but
+        // for exact depth ties.
+        visible.sort_by(|a, b| a.2.total_cmp(&b.2));
 
         let scope = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
         let targets = match self.targets.take() {
@@ -284,7 +289,7 @@ impl Renderer {
         };
         self.queue
             .write_buffer(&self.frame_uniform, 0, &floats(&frame));
-        for (d, bytes) in &visible {
+        for (d, bytes, _) in &visible {
             self.queue.write_buffer(&d.uniform, 0, bytes);
         }
         let mut encoder = self
@@ -322,7 +327,7 @@ impl Renderer {
             });
             pass.set_pipeline(&self.pipeline);
             pass.set_bind_group(0, &self.frame_bind, &[]);
-            for (d, _) in &visible {
+            for (d, _, _) in &visible {
                 pass.set_bind_group(1, &d.bind, &[]);
                 pass.set_vertex_buffer(0, d.vertices.slice(..));
                 pass.set_index_buffer(d.indices.slice(..), wgpu::IndexFormat::Uint32);
@@ -335,6 +340,19 @@ impl Renderer {
         self.targets = Some(targets);
         frame
     }
+}
+
+/// Distance (m) from the camera to the nearest point of a mesh's bounds (`lo`, `hi`, mesh frame)
+/// posed by `model_view` (mesh frame -> optical frame); 0 with the camera inside them.
+fn distance_to_bounds(model_view: &Isometry3<f64>, (lo, hi): ([f32; 3], [f32; 3])) -> f64 {
+    let camera = model_view.inverse_transform_point(&Point3::origin());
+    (0..3)
+        .map(|i| {
+            let nearest = camera[i].clamp(f64::from(lo[i]), f64::from(hi[i]));
+            (camera[i] - nearest).powi(2)
+        })
+        .sum::<f64>()
+        .sqrt()
 }
 
 /// The per-frame uniform: projection, lights in the optical frame, ambient and light count.
@@ -522,5 +540,37 @@ pub(super) fn block_on<F: Future>(future: F) -> F::Output {
             return out;
         }
         std::thread::yield_now();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use nalgebra::{Isometry3, Vector3};
+
+    use super::distance_to_bounds;
+
+    const UNIT_BOX: ([f32; 3], [f32; 3]) = ([-0.5; 3], [0.5; 3]);
+
+    #[test]
+    fn a_camera_inside_the_bounds_is_at_distance_zero() {
+        let inside = Isometry3::translation(0.2, -0.1, 0.3);
+        assert_eq!(distance_to_bounds(&inside, UNIT_BOX), 0.0);
+    }
+
+    #[test]
+    fn the_distance_is_to_the_nearest_face_edge_or_corner() {
+        // model_view maps the mesh frame into the optical frame: a box 2 m ahead of the camera
+        // has the camera 2 m behind its centre, 1.5 m from its near face.
+        let ahead = Isometry3::translation(0.0, 0.0, 2.0);
+        assert!((distance_to_bounds(&ahead, UNIT_BOX) - 1.5).abs() < 1e-12);
+        // Beyond an edge: 1 m off two faces.
+        let off_edge = Isometry3::translation(-1.5, 0.0, -1.5);
+        assert!((distance_to_bounds(&off_edge, UNIT_BOX) - 2f64.sqrt()).abs() < 1e-12);
+        // A turned box: the camera on its local -x axis, 3 m out.
+        let turned = Isometry3::new(
+            Vector3::new(0.0, 3.0, 0.0),
+            Vector3::z() * std::f64::consts::FRAC_PI_2,
+        );
+        assert!((distance_to_bounds(&turned, UNIT_BOX) - 2.5).abs() < 1e-12);
     }
 }

@@ -50,6 +50,21 @@ impl MeshData {
         out
     }
 
+    /// The axis-aligned bounds of the vertices in the mesh frame (m): minimum and maximum
+    /// corners; both at the origin for an empty mesh.
+    pub fn bounds(&self) -> ([f32; 3], [f32; 3]) {
+        let mut it = self.vertices.iter().map(|v| v.pos);
+        let Some(first) = it.next() else {
+            return ([0.0; 3], [0.0; 3]);
+        };
+        it.fold((first, first), |(lo, hi), p| {
+            (
+                std::array::from_fn(|i| lo[i].min(p[i])),
+                std::array::from_fn(|i| hi[i].max(p[i])),
+            )
+        })
+    }
+
     /// The indices as bytes for a u32 index buffer.
     pub fn index_bytes(&self) -> Vec<u8> {
         self.indices.iter().flat_map(|i| i.to_ne_bytes()).collect()

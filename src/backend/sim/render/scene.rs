@@ -34,6 +34,8 @@ pub(super) struct Drawable {
     /// Names it in errors: `floor`, a static box's id, `object <id>`, `link <name>`.
     pub name: String,
     pub anchor: Anchor,
+    /// Axis-aligned bounds of the mesh in its own frame (m): minimum and maximum corners.
+    pub bounds: ([f32; 3], [f32; 3]),
     /// Linear RGB albedo (multiplies the texture) and 1.
     pub color: [f32; 4],
     /// Texture-coordinate scale (x, y), specular strength, Blinn-Phong exponent.
@@ -188,6 +190,7 @@ impl Builder<'_> {
         self.drawables.push(Drawable {
             name,
             anchor,
+            bounds: mesh.bounds(),
             color: [color[0], color[1], color[2], 1.0],
             params,
             vertices,
