@@ -13,6 +13,7 @@ use wmra::model::CameraIntrinsics;
 use wmra::vision::camshift::ERRANT_JUMP_PX;
 use wmra::vision::ibvs::{
     normalized_point, point_interaction_matrix, stacked_interaction_matrix, CONVERGED_CYCLES,
+    CONVERGED_LINEAR_M_S, STALL_CYCLES, STALL_LINEAR_M_S,
 };
 use wmra::vision::image::{mat_to_frame, rgb_to_mat};
 use wmra::vision::matcher::{apply_homography, cluster_inliers, passes_ratio_test};
@@ -581,6 +582,81 @@ fn ibvs_rejects_bad_input_and_saturates() {
     }
     let x = normalized_point(k.cx_px + k.fx_px * 0.1, k.cy_px - k.fy_px * 0.2, &k);
     assert!((x - Vector2::new(0.1, -0.2)).norm() < 1e-12);
+}
+
+/// Four points around the principal point and the same points shifted right by `shift_px`.
+fn shifted_square(k: &CameraIntrinsics, shift_px: f64) -> (Vec<[f64; 2]>, Vec<[f64; 2]>) {
+    let desired: Vec<[f64; 2]> = [(-60.0, -40.0), (60.0, -40.0), (60.0, 40.0), (-60.0, 40.0)]
+        .iter()
+        .map(|(du, dv)| [k.cx_px + du, k.cy_px + dv])
+        .collect();
+    let current = desired.iter().map(|p| [p[0] + shift_px, p[1]]).collect();
+    (current, desired)
+}
+
+/// A translation-only controller and the image shift (px) that asks it for `speed_m_s` along x
+/// at `depth_m` (v = lambda Z dx / fx).
+fn translation_servo(k: &CameraIntrinsics, speed_m_s: f64, depth_m: f64) -> (IbvsController, f64) {
+    let ctrl = IbvsController::default().with_axes([true, true, true, false, false, false]);
+    let shift = speed_m_s * k.fx_px / (ctrl.gain_per_s * depth_m);
+    (ctrl, shift)
+}
+
+#[test]
+fn a_stalled_error_at_low_speed_converges() {
+    // The camera does not move (an axis the servo cannot use holds the error): the same
+    // points every cycle, asking for 1.5 mm/s, above the thesis's 1 mm/s.
+    let k = intrinsics();
+    let (mut ctrl, shift) = translation_servo(&k, 1.5e-3, 0.2);
+    let (current, desired) = shifted_square(&k, shift);
+    for cycle in 1..=STALL_CYCLES + 1 {
+        let out = ctrl.step(&current, &desired, 0.2, &k).unwrap();
+        let v = Vector3::new(
+            out.twist_camera[0],
+            out.twist_camera[1],
+            out.twist_camera[2],
+        );
+        assert!(
+            v.norm() > CONVERGED_LINEAR_M_S && v.norm() < STALL_LINEAR_M_S,
+            "{v}"
+        );
+        assert_eq!(out.converged, cycle == STALL_CYCLES + 1, "cycle {cycle}");
+    }
+    // Faster than the stall speed, it never converges.
+    let (mut ctrl, shift) = translation_servo(&k, 3e-3, 0.2);
+    let (current, desired) = shifted_square(&k, shift);
+    for _ in 0..3 * STALL_CYCLES {
+        assert!(!ctrl.step(&current, &desired, 0.2, &k).unwrap().converged);
+    }
+}
+
+#[test]
+fn a_slowly_shrinking_error_is_progress_not_a_stall() {
+    // The error shrinks 3 % a cycle (more than the 2 % of a stall) from 1.9 mm/s: no
+    // convergence until the thesis's test holds (5 cycles below 1 mm/s).
+    let k = intrinsics();
+    let (mut ctrl, mut shift) = translation_servo(&k, 1.9e-3, 0.2);
+    let mut slow_cycles = 0;
+    for cycle in 0..200 {
+        let (current, desired) = shifted_square(&k, shift);
+        let out = ctrl.step(&current, &desired, 0.2, &k).unwrap();
+        let v = Vector3::new(
+            out.twist_camera[0],
+            out.twist_camera[1],
+            out.twist_camera[2],
+        );
+        slow_cycles = if v.norm() < CONVERGED_LINEAR_M_S {
+            slow_cycles + 1
+        } else {
+            0
+        };
+        if out.converged {
+            assert_eq!(slow_cycles, CONVERGED_CYCLES, "cycle {cycle}");
+            return;
+        }
+        shift *= 0.97;
+    }
+    panic!("never converged");
 }
 
 #[test]

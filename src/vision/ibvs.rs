@@ -31,6 +31,16 @@ pub const CONVERGED_LINEAR_M_S: f64 = 0.001;
 pub const CONVERGED_ANGULAR_RAD_S: f64 = 0.005;
 /// ... for this many consecutive cycles (Appendix A: the last 5 values of Tz below 0.05).
 pub const CONVERGED_CYCLES: usize = 5;
+/// Also converged when the error has stalled: the speeds stay below [`STALL_LINEAR_M_S`] and
+/// [`CONVERGED_ANGULAR_RAD_S`] while no cycle cuts the error below `1 - STALL_IMPROVEMENT` of its
+/// best for [`STALL_CYCLES`] cycles. Not in the thesis: an error the servoed axes cannot remove
+/// (a yaw the final approach does not servo, the chair turning under the arm) leaves a residual
+/// twist that can hover just above the speed thresholds for tens of seconds.
+pub const STALL_CYCLES: usize = 15;
+/// Fraction of the best error a cycle must cut to count as progress (see [`STALL_CYCLES`]).
+pub const STALL_IMPROVEMENT: f64 = 0.02;
+/// Translational speed below which a stalled error counts as converged (m/s).
+pub const STALL_LINEAR_M_S: f64 = 0.002;
 /// Fewest points for 6-DoF control (section 4.2: "at least k = 3 matched feature points").
 pub const MIN_POINTS: usize = 3;
 /// Singular values below this are treated as zero in the pseudo-inverse of eq. 4.4.
@@ -191,7 +201,8 @@ pub struct IbvsOutput {
     /// Euclidean norm of the stacked error of eq. 4.8 (normalised image units).
     pub error_norm: f64,
     /// Whether the speeds have stayed below the convergence thresholds for
-    /// [`CONVERGED_CYCLES`] consecutive cycles: the grasp pose is reached.
+    /// [`CONVERGED_CYCLES`] consecutive cycles, or the error has stalled at low speed for
+    /// [`STALL_CYCLES`] (see there): the grasp pose is reached.
     pub converged: bool,
 }
 
@@ -207,6 +218,10 @@ pub struct IbvsController {
     pub axes: [bool; 6],
     /// Consecutive cycles with speeds below the convergence thresholds.
     calm_cycles: usize,
+    /// Consecutive slow cycles without progress on `stall_best` (see [`STALL_CYCLES`]).
+    stalled_cycles: usize,
+    /// The lowest error norm since the speeds last were above the stall thresholds.
+    stall_best: f64,
 }
 
 impl Default for IbvsController {
@@ -223,6 +238,8 @@ impl IbvsController {
             limits,
             axes: [true; 6],
             calm_cycles: 0,
+            stalled_cycles: 0,
+            stall_best: f64::INFINITY,
         }
     }
 
@@ -232,9 +249,11 @@ impl IbvsController {
         self
     }
 
-    /// Forgets the convergence count (after a re-selection or a lost match).
+    /// Forgets the convergence and stall counts (after a re-selection or a lost match).
     pub fn reset(&mut self) {
         self.calm_cycles = 0;
+        self.stalled_cycles = 0;
+        self.stall_best = f64::INFINITY;
     }
 
     /// One cycle: matched points in the current frame (`current_px`) and their positions in the
@@ -286,17 +305,28 @@ impl IbvsController {
     ) -> Result<IbvsOutput, VisionError> {
         match result {
             Ok((twist, error_norm)) => {
-                let calm = twist.fixed_rows::<3>(0).norm() < CONVERGED_LINEAR_M_S
-                    && twist.fixed_rows::<3>(3).norm() < CONVERGED_ANGULAR_RAD_S;
+                let (linear, angular) = (
+                    twist.fixed_rows::<3>(0).norm(),
+                    twist.fixed_rows::<3>(3).norm(),
+                );
+                let calm = linear < CONVERGED_LINEAR_M_S && angular < CONVERGED_ANGULAR_RAD_S;
                 self.calm_cycles = if calm { self.calm_cycles + 1 } else { 0 };
+                let slow = linear < STALL_LINEAR_M_S && angular < CONVERGED_ANGULAR_RAD_S;
+                if !slow || error_norm < self.stall_best * (1.0 - STALL_IMPROVEMENT) {
+                    self.stall_best = error_norm;
+                    self.stalled_cycles = 0;
+                } else {
+                    self.stalled_cycles += 1;
+                }
                 Ok(IbvsOutput {
                     twist_camera: twist.into(),
                     error_norm,
-                    converged: self.calm_cycles >= CONVERGED_CYCLES,
+                    converged: self.calm_cycles >= CONVERGED_CYCLES
+                        || self.stalled_cycles >= STALL_CYCLES,
                 })
             }
             Err(e) => {
-                self.calm_cycles = 0;
+                self.reset();
                 Err(e)
             }
         }
