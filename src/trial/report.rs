@@ -1,7 +1,7 @@
 //! Trial reports: per trial `report.json`, the thesis's `weights.csv` and `velocities.csv`
 //! with their plots (`weights.png`, `velocities.png`); per batch `summary.json` and a one-screen table beside the thesis's physical result.
 
-use std::io::Write;
+use std::io::{BufWriter, Write};
 use std::path::Path;
 
 use serde::{Deserialize, Serialize};
@@ -124,12 +124,13 @@ pub fn write_trial(
         dir.join("report.json"),
         serde_json::to_string_pretty(report).map_err(std::io::Error::other)?,
     )?;
-    let mut w = std::fs::File::create(dir.join("weights.csv"))?;
+    let mut w = BufWriter::new(std::fs::File::create(dir.join("weights.csv"))?);
     writeln!(w, "t,wx,wphi,warm")?;
     for r in weights {
         writeln!(w, "{},{},{},{}", r.t_s, r.wx, r.wphi, r.warm)?;
     }
-    let mut v = std::fs::File::create(dir.join("velocities.csv"))?;
+    w.flush()?;
+    let mut v = BufWriter::new(std::fs::File::create(dir.join("velocities.csv"))?);
     writeln!(v, "t,Tx,Ty,Tz,wx,wy,wz")?;
     for r in velocities {
         let t = r.twist;
@@ -139,12 +140,14 @@ pub fn write_trial(
             r.t_s, t[0], t[1], t[2], t[3], t[4], t[5]
         )?;
     }
-    let mut p = std::fs::File::create(dir.join("trajectory.csv"))?;
+    v.flush()?;
+    let mut p = BufWriter::new(std::fs::File::create(dir.join("trajectory.csv"))?);
     writeln!(p, "t,chair_x,chair_y,chair_yaw,tool_x,tool_y,tool_z")?;
     for r in trajectory {
         let ([x, y, yaw], [tx, ty, tz]) = (r.chair, r.tool_m);
         writeln!(p, "{},{x},{y},{yaw},{tx},{ty},{tz}", r.t_s)?;
     }
+    p.flush()?;
     let plots = [
         plot_weights(&dir.join("weights.png"), weights),
         plot_velocities(&dir.join("velocities.png"), velocities),
