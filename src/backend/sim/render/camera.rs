@@ -5,7 +5,7 @@
 //! x right, y down) the matrix below maps (x, y, z) to u = fx x / z + cx, v = fy y / z + cy in
 //! framebuffer pixels: exactly the pinhole model with pixel (c, r) centred at (c + 0.5, r + 0.5).
 
-use nalgebra::Isometry3;
+use nalgebra::{Isometry3, Point3};
 
 use super::{CameraView, RenderError};
 
@@ -83,6 +83,46 @@ pub(super) fn projection(k: &PixelIntrinsics, w: u32, h: u32) -> [f32; 16] {
     column_major(&rows)
 }
 
+/// Whether a mesh with bounds `lo`, `hi` (mesh frame, m), posed by `model_view` (mesh frame ->
+/// optical frame), lies wholly outside the view of a `w` x `h` px image with intrinsics `k`:
+/// all 8 corners of its bounds beyond one side of the view pyramid (the near and far planes, or
+/// the planes through the camera centre and an image edge). Conservative: a mesh it keeps may
+/// still be out of view, one it culls is not in it.
+pub(super) fn outside_view(
+    model_view: &Isometry3<f64>,
+    (lo, hi): ([f32; 3], [f32; 3]),
+    k: &PixelIntrinsics,
+    w: u32,
+    h: u32,
+) -> bool {
+    let (w, h) = (f64::from(w), f64::from(h));
+    let corners: Vec<Point3<f64>> = (0..8)
+        .map(|i| {
+            let pick = |axis: usize| {
+                f64::from(if i >> axis & 1 == 0 {
+                    lo[axis]
+                } else {
+                    hi[axis]
+                })
+            };
+            model_view * Point3::new(pick(0), pick(1), pick(2))
+        })
+        .collect();
+    // The six sides at a point: each negative outside it.
+    let sides = |p: &Point3<f64>| {
+        [
+            p.z - NEAR_M,
+            FAR_M - p.z,
+            k.fx * p.x + k.cx * p.z,
+            -(k.fx * p.x + (k.cx - w) * p.z),
+            k.fy * p.y + k.cy * p.z,
+            -(k.fy * p.y + (k.cy - h) * p.z),
+        ]
+    };
+    let at_corners: Vec<[f64; 6]> = corners.iter().map(sides).collect();
+    (0..6).any(|side| at_corners.iter().all(|c| c[side] < 0.0))
+}
+
 /// A rigid transform as a column-major 4x4 f32 matrix.
 pub(super) fn isometry_matrix(t: &Isometry3<f64>) -> [f32; 16] {
     let m = t.to_homogeneous();
@@ -98,4 +138,45 @@ pub(super) fn finite_pose(t: &Isometry3<f64>) -> bool {
 
 fn column_major(rows: &[[f64; 4]; 4]) -> [f32; 16] {
     std::array::from_fn(|i| rows[i % 4][i / 4] as f32)
+}
+
+#[cfg(test)]
+mod tests {
+    use nalgebra::Isometry3;
+
+    use super::{outside_view, PixelIntrinsics};
+
+    /// 320 x 240 px, 60 deg across.
+    const K: PixelIntrinsics = PixelIntrinsics {
+        fx: 277.0,
+        fy: 277.0,
+        cx: 160.0,
+        cy: 120.0,
+    };
+    const CUBE: ([f32; 3], [f32; 3]) = ([-0.1; 3], [0.1; 3]);
+
+    fn at(x: f64, y: f64, z: f64) -> bool {
+        outside_view(&Isometry3::translation(x, y, z), CUBE, &K, 320, 240)
+    }
+
+    #[test]
+    fn meshes_in_or_across_the_view_are_kept() {
+        assert!(!at(0.0, 0.0, 2.0), "straight ahead");
+        assert!(
+            !at(1.2, 0.0, 2.0),
+            "across the right edge (its nearest left edge at u = 305 px)"
+        );
+        assert!(!at(0.0, 0.0, 0.0), "around the camera");
+        assert!(!at(0.0, 0.0, -0.05), "reaching past the near plane");
+    }
+
+    #[test]
+    fn meshes_wholly_beside_behind_or_beyond_the_view_are_culled() {
+        assert!(at(0.0, 0.0, -1.0), "behind");
+        assert!(at(-2.0, 0.0, 2.0), "left");
+        assert!(at(2.0, 0.0, 2.0), "right");
+        assert!(at(0.0, -2.0, 2.0), "above");
+        assert!(at(0.0, 2.0, 2.0), "below");
+        assert!(at(0.0, 0.0, 60.0), "beyond the far plane");
+    }
 }

@@ -9,7 +9,7 @@ use image::RgbaImage;
 use nalgebra::{Isometry3, Point3};
 use wgpu::util::DeviceExt;
 
-use super::camera::{finite_pose, isometry_matrix, pixel_intrinsics, projection};
+use super::camera::{finite_pose, isometry_matrix, outside_view, pixel_intrinsics, projection};
 use super::readback::Targets;
 use super::scene::{Anchor, RenderScene};
 use super::texture::mip_chain;
@@ -272,6 +272,9 @@ impl Renderer {
                 });
             }
             let model_view = world_to_cam * pose;
+            if outside_view(&model_view, d.bounds, &k, w, h) {
+                continue;
+            }
             let mut bytes = floats(&isometry_matrix(&model_view));
             bytes.extend(floats(&d.color));
             bytes.extend(floats(&d.params));
