@@ -18,7 +18,8 @@ struct Draw {
     model_view: mat4x4<f32>,
     // Albedo (linear RGB), multiplied by the texture.
     color: vec4<f32>,
-    // Texture-coordinate scale (x, y), specular strength, Blinn-Phong exponent (a whole number below 64).
+    // Texture-coordinate scale (x, y), specular strength, Blinn-Phong exponent (a whole number
+    // below 64: see whole_pow).
     params: vec4<f32>,
 };
 

@@ -220,7 +220,8 @@ pub struct IbvsController {
     calm_cycles: usize,
     /// Consecutive slow cycles without progress on `stall_best` (see [`STALL_CYCLES`]).
     stalled_cycles: usize,
-    /// The lowest error norm since the speeds last were above the stall thresholds.
+    /// The error norm at the last progress (a cut of [`STALL_IMPROVEMENT`]) or the last cycle
+    /// above the stall speeds, whichever came later.
     stall_best: f64,
 }
 

@@ -96,18 +96,16 @@ pub(super) fn outside_view(
     h: u32,
 ) -> bool {
     let (w, h) = (f64::from(w), f64::from(h));
-    let corners: Vec<Point3<f64>> = (0..8)
-        .map(|i| {
-            let pick = |axis: usize| {
-                f64::from(if i >> axis & 1 == 0 {
-                    lo[axis]
-                } else {
-                    hi[axis]
-                })
-            };
-            model_view * Point3::new(pick(0), pick(1), pick(2))
-        })
-        .collect();
+    let corners: [Point3<f64>; 8] = std::array::from_fn(|i| {
+        let pick = |axis: usize| {
+            f64::from(if i >> axis & 1 == 0 {
+                lo[axis]
+            } else {
+                hi[axis]
+            })
+        };
+        model_view * Point3::new(pick(0), pick(1), pick(2))
+    });
     // The six sides at a point: each negative outside it.
     let sides = |p: &Point3<f64>| {
         [
@@ -119,7 +117,7 @@ pub(super) fn outside_view(
             -(k.fy * p.y + (k.cy - h) * p.z),
         ]
     };
-    let at_corners: Vec<[f64; 6]> = corners.iter().map(sides).collect();
+    let at_corners = corners.map(|c| sides(&c));
     (0..6).any(|side| at_corners.iter().all(|c| c[side] < 0.0))
 }
 

@@ -38,7 +38,8 @@ pub(super) struct Drawable {
     pub bounds: ([f32; 3], [f32; 3]),
     /// Linear RGB albedo (multiplies the texture) and 1.
     pub color: [f32; 4],
-    /// Texture-coordinate scale (x, y), specular strength, Blinn-Phong exponent.
+    /// Texture-coordinate scale (x, y), specular strength, Blinn-Phong exponent (a whole number
+    /// below 64: the shader's `whole_pow` takes its low 6 bits).
     pub params: [f32; 4],
     pub vertices: wgpu::Buffer,
     pub indices: wgpu::Buffer,
