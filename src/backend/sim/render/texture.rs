@@ -31,24 +31,48 @@ pub fn label_texture(seed: u64) -> RgbaImage {
         pick(&mut rng),
         pick(&mut rng),
     ];
-    let mut img = RgbaImage::from_fn(n, n, |x, y| {
-        let (s, t) = (f64::from(x) / f64::from(n), f64::from(y) / f64::from(n));
-        let c: [f64; 3] = std::array::from_fn(|i| {
-            let top = corners[0][i] * (1.0 - s) + corners[1][i] * s;
-            let bottom = corners[2][i] * (1.0 - s) + corners[3][i] * s;
-            top * (1.0 - t) + bottom * t
-        });
-        rgba(c)
-    });
+    // The top and bottom edges' colours depend only on the column: computed once per column.
+    let edges: Vec<[[f64; 3]; 2]> = (0..n)
+        .map(|x| {
+            let s = f64::from(x) / f64::from(n);
+            let edge =
+                |a: [f64; 3], b: [f64; 3]| std::array::from_fn(|i| a[i] * (1.0 - s) + b[i] * s);
+            [edge(corners[0], corners[1]), edge(corners[2], corners[3])]
+        })
+        .collect();
+    let mut img = RgbaImage::new(n, n);
+    for (y, row) in img.chunks_exact_mut(4 * n as usize).enumerate() {
+        let t = y as f64 / f64::from(n);
+        for (px, [top, bottom]) in row.chunks_exact_mut(4).zip(&edges) {
+            let c: [f64; 3] = std::array::from_fn(|i| top[i] * (1.0 - t) + bottom[i] * t);
+            px.copy_from_slice(&rgba(c).0);
+        }
+    }
     let size = f64::from(n);
     // Stripes: bands across the whole label at a random slope.
     for _ in 0..rng.random_range(3..7) {
         let colour = pick(&mut rng);
         let (a, b) = (rng.random_range(-0.6..0.6), rng.random_range(0.0..size));
         let width = rng.random_range(6.0..40.0);
-        fill(&mut img, [0.0, 0.0, size, size], colour, |x, y| {
-            (y - a * x - b).abs() < width * 0.5
-        });
+        let inside = |x: f64, y: f64| (y - a * x - b).abs() < width * 0.5;
+        for row in 0..n {
+            // The columns the band can cover in this row, 2 px wider than the exact bound so that
+            // rounding cannot drop a pixel; `inside` decides each pixel.
+            let y = f64::from(row) + 0.5;
+            let (lo, hi) = if a.abs() < 1e-6 {
+                (0.0, size)
+            } else {
+                let (p, q) = ((y - b - 0.5 * width) / a, (y - b + 0.5 * width) / a);
+                (p.min(q) - 2.0, p.max(q) + 2.0)
+            };
+            let rect = [
+                lo.max(0.0),
+                f64::from(row),
+                hi.min(size),
+                f64::from(row + 1),
+            ];
+            fill(&mut img, rect, colour, inside);
+        }
     }
     // Rectangles and ellipses of many sizes: a few large ones, then many small ones so that
     // every part of the label (a box face shows one sixth of it) is rich in corners.
@@ -153,20 +177,19 @@ pub(super) fn mip_chain(base: RgbaImage) -> Vec<RgbaImage> {
             return levels;
         }
         let (nw, nh) = ((w / 2).max(1), (h / 2).max(1));
-        let next = RgbaImage::from_fn(nw, nh, |x, y| {
-            let xs = [(2 * x).min(w - 1), (2 * x + 1).min(w - 1)];
-            let ys = [(2 * y).min(h - 1), (2 * y + 1).min(h - 1)];
-            let mut sum = [0u32; 4];
-            for &sx in &xs {
-                for &sy in &ys {
-                    let p = prev.get_pixel(sx, sy).0;
-                    for i in 0..4 {
-                        sum[i] += u32::from(p[i]);
-                    }
-                }
+        let src = prev.as_raw();
+        let at = |x: u32, y: u32| 4 * (y as usize * w as usize + x as usize);
+        let mut next = RgbaImage::new(nw, nh);
+        for (k, px) in next.chunks_exact_mut(4).enumerate() {
+            let (x, y) = (k as u32 % nw, k as u32 / nw);
+            let (x0, x1) = ((2 * x).min(w - 1), (2 * x + 1).min(w - 1));
+            let (y0, y1) = ((2 * y).min(h - 1), (2 * y + 1).min(h - 1));
+            let corners = [at(x0, y0), at(x1, y0), at(x0, y1), at(x1, y1)];
+            for (i, out) in px.iter_mut().enumerate() {
+                let sum: u32 = corners.iter().map(|&c| u32::from(src[c + i])).sum();
+                *out = ((sum + 2) / 4) as u8;
             }
-            Rgba(sum.map(|s| ((s + 2) / 4) as u8))
-        });
+        }
         levels.push(next);
     }
 }
@@ -227,12 +250,19 @@ fn fill(img: &mut RgbaImage, rect: [f64; 4], colour: [f64; 3], inside: impl Fn(f
     let y0 = rect[1].max(0.0).floor() as u32;
     let x1 = rect[2].min(w).ceil().max(0.0) as u32;
     let y1 = rect[3].min(h).ceil().max(0.0) as u32;
-    let px = rgba(colour);
+    let px = rgba(colour).0;
+    let stride = 4 * img.width() as usize;
+    let buf: &mut [u8] = &mut **img;
     for y in y0..y1 {
+        let fy = f64::from(y) + 0.5;
+        if fy < rect[1] || fy >= rect[3] {
+            continue;
+        }
+        let row = &mut buf[y as usize * stride..][..stride];
         for x in x0..x1 {
-            let (fx, fy) = (f64::from(x) + 0.5, f64::from(y) + 0.5);
-            if fx >= rect[0] && fx < rect[2] && fy >= rect[1] && fy < rect[3] && inside(fx, fy) {
-                img.put_pixel(x, y, px);
+            let fx = f64::from(x) + 0.5;
+            if fx >= rect[0] && fx < rect[2] && inside(fx, fy) {
+                row[4 * x as usize..][..4].copy_from_slice(&px);
             }
         }
     }
@@ -240,6 +270,67 @@ fn fill(img: &mut RgbaImage, rect: [f64; 4], colour: [f64; 3], inside: impl Fn(f
 
 /// An opaque pixel from sRGB components in 0..1.
 fn rgba(c: [f64; 3]) -> Rgba<u8> {
-    let [r, g, b] = c.map(|v| (v.clamp(0.0, 1.0) * 255.0).round() as u8);
+    let [r, g, b] = c.map(|v| round_to_u8(v.clamp(0.0, 1.0) * 255.0));
     Rgba([r, g, b, 255])
+}
+
+/// `x.round() as u8` for `x` in 0..=255, without a call into libm: adding the largest double
+/// below 0.5 and truncating rounds halves away from zero exactly as `round` does (the same
+/// sequence LLVM emits for `round` where the CPU has no instruction for it).
+fn round_to_u8(x: f64) -> u8 {
+    (x + 0.499_999_999_999_999_94) as u8
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn round_to_u8_matches_round_at_and_beside_every_half() {
+        for k in 0..255u32 {
+            let half = f64::from(k) + 0.5;
+            for x in [
+                f64::from(k),
+                half.next_down(),
+                half,
+                half.next_up(),
+                f64::from(k + 1),
+            ] {
+                assert_eq!(round_to_u8(x), x.round() as u8, "x = {x:e}");
+            }
+        }
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        for _ in 0..100_000 {
+            let x = rng.random_range(0.0..=255.0);
+            assert_eq!(round_to_u8(x), x.round() as u8, "x = {x:e}");
+        }
+    }
+
+    #[test]
+    fn each_mip_level_is_the_rounded_2x2_mean_of_the_level_above() {
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        // 5 x 3: odd sides repeat their last row or column.
+        let base = RgbaImage::from_fn(5, 3, |_, _| Rgba(rng.random()));
+        let levels = mip_chain(base);
+        let sizes: Vec<_> = levels.iter().map(RgbaImage::dimensions).collect();
+        assert_eq!(sizes, [(5, 3), (2, 1), (1, 1)]);
+        for pair in levels.windows(2) {
+            let (prev, next) = (&pair[0], &pair[1]);
+            let (w, h) = prev.dimensions();
+            for (x, y, p) in next.enumerate_pixels() {
+                for c in 0..4 {
+                    let mut sum = 0u32;
+                    for (sx, sy) in [(0, 0), (1, 0), (0, 1), (1, 1)] {
+                        let (px, py) = ((2 * x + sx).min(w - 1), (2 * y + sy).min(h - 1));
+                        sum += u32::from(prev.get_pixel(px, py)[c]);
+                    }
+                    assert_eq!(
+                        u32::from(p[c]),
+                        (sum + 2) / 4,
+                        "level pixel ({x}, {y}) channel {c}"
+                    );
+                }
+            }
+        }
+    }
 }
