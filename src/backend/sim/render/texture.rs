@@ -252,7 +252,7 @@ fn fill(img: &mut RgbaImage, rect: [f64; 4], colour: [f64; 3], inside: impl Fn(f
     let y1 = rect[3].min(h).ceil().max(0.0) as u32;
     let px = rgba(colour).0;
     let stride = 4 * img.width() as usize;
-    let buf: &mut [u8] = &mut **img;
+    let buf: &mut [u8] = img;
     for y in y0..y1 {
         let fy = f64::from(y) + 0.5;
         if fy < rect[1] || fy >= rect[3] {
