@@ -10,7 +10,7 @@ use wmra::trial::plots::{
     register_font_file, PlotError, PLOT_WIDTH_PX, VELOCITIES_HEIGHT_PX, WEIGHTS_HEIGHT_PX,
 };
 use wmra::trial::report::write_trial;
-use wmra::trial::runner::{run_trial, TrialOptions};
+use wmra::trial::runner::{run_trial_on, TrialOptions};
 
 fn scene(name: &str) -> (Scenario, std::path::PathBuf) {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes");
@@ -26,7 +26,11 @@ fn options(seed: u64, m: &RobotModel) -> TrialOptions {
 fn a_trial_on_the_default_scene_succeeds_and_the_same_seed_gives_the_same_report() {
     let m = RobotModel::load_default().unwrap();
     let (s, dir) = scene("kitchen.toml");
-    let a = run_trial(&m, &s, &dir, &options(s.seed, &m)).unwrap();
+    // The second run renders with the camera rig the first left behind, as a batch's worker
+    // does: the same seed must still give the same trial.
+    let mut rig = None;
+    let a = run_trial_on(&m, &s, &dir, &options(s.seed, &m), &mut rig).unwrap();
+    assert!(rig.is_some(), "the trial hands its camera rig back");
     assert!(
         a.report.success,
         "{:?}: {}",
@@ -41,8 +45,9 @@ fn a_trial_on_the_default_scene_succeeds_and_the_same_seed_gives_the_same_report
     let t = a.report.task_time_s.unwrap();
     assert!(t < 136.0, "task time {t} s, the thesis's mean was 136 s");
     assert!(!a.weights.is_empty() && !a.velocities.is_empty());
-    let b = run_trial(&m, &s, &dir, &options(s.seed, &m)).unwrap();
+    let b = run_trial_on(&m, &s, &dir, &options(s.seed, &m), &mut rig).unwrap();
     assert_eq!(a.report, b.report);
+    assert_eq!(a.velocities, b.velocities);
 
     let out = std::env::temp_dir().join(format!("wmra-trial-plots-{}", std::process::id()));
     let plot_errors = write_trial(

@@ -72,6 +72,11 @@ impl<B: Backend> Limiter<B> {
         &self.inner
     }
 
+    /// The wrapped backend, unwrapped (after the loop, e.g. to reuse its resources).
+    pub fn into_inner(self) -> B {
+        self.inner
+    }
+
     /// The wrapped backend, mutably (for scenario setup, never to bypass the limits in the loop).
     pub fn inner_mut(&mut self) -> &mut B {
         &mut self.inner

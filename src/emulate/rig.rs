@@ -19,7 +19,9 @@ use crate::backend::hw::failsafe::{HeartbeatMonitor, FAILSAFE_CHECK_S};
 use crate::backend::hw::HwConfig;
 use crate::backend::joystick::JoystickVolts;
 use crate::backend::sim::scene::Scenario;
-use crate::backend::sim::{CameraConfig, PlantInputs, SimCamera, SimWorld, PHYSICS_DT_S};
+use crate::backend::sim::{
+    CameraConfig, CameraRig, PlantInputs, SimCamera, SimWorld, PHYSICS_DT_S,
+};
 use crate::backend::{BackendError, CameraFrame, GripperCommand};
 use crate::model::{RobotModel, ARM_DOF};
 
@@ -117,7 +119,8 @@ impl Rig {
             height_px: hw.camera.height_px,
             rate_hz,
         };
-        let mut camera = SimCamera::new(&model, scenario, base_dir, config)?;
+        let rig = CameraRig::new(&model, scenario, base_dir)?;
+        let mut camera = SimCamera::new(&model, scenario, rig, config)?;
         camera.tick(&model, &world, true)?;
         let labjack = LabJackEmulator::start(addrs.labjack)
             .map_err(|e| bind_error("labjack", addrs.labjack, e))?;

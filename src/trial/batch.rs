@@ -4,7 +4,7 @@ use std::path::Path;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Mutex;
 
-use super::runner::{run_trial, TrialError, TrialOptions, TrialOutcome};
+use super::runner::{run_trial_on, TrialError, TrialOptions, TrialOutcome};
 use crate::backend::sim::scene::Scenario;
 use crate::model::RobotModel;
 
@@ -57,20 +57,24 @@ pub fn run_batch(
     let results: Mutex<Vec<Option<TrialResult>>> = Mutex::new((0..n).map(|_| None).collect());
     std::thread::scope(|scope| {
         for _ in 0..jobs.clamp(1, n.max(1)) {
-            scope.spawn(|| loop {
-                let i = next.fetch_add(1, Ordering::SeqCst);
-                if i >= n {
-                    break;
-                }
-                let opts = TrialOptions {
-                    seed: trial_seed(batch_seed, i as u64),
-                    ..template
-                };
-                let outcome = run_trial(model, scenario, base_dir, &opts);
-                let finished = done.fetch_add(1, Ordering::SeqCst) + 1;
-                progress(finished, n, &outcome);
-                if let Ok(mut r) = results.lock() {
-                    r[i] = Some(outcome);
+            scope.spawn(|| {
+                // Each worker renders all its trials with one rig (see `CameraRig`).
+                let mut rig = None;
+                loop {
+                    let i = next.fetch_add(1, Ordering::SeqCst);
+                    if i >= n {
+                        break;
+                    }
+                    let opts = TrialOptions {
+                        seed: trial_seed(batch_seed, i as u64),
+                        ..template
+                    };
+                    let outcome = run_trial_on(model, scenario, base_dir, &opts, &mut rig);
+                    let finished = done.fetch_add(1, Ordering::SeqCst) + 1;
+                    progress(finished, n, &outcome);
+                    if let Ok(mut r) = results.lock() {
+                        r[i] = Some(outcome);
+                    }
                 }
             });
         }

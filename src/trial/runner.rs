@@ -10,7 +10,7 @@ use super::grasp_plan::{grasp_plan, GraspPlanError};
 use super::operator::{project, ScriptedOperator};
 use super::report::{FailureCause, PhaseTime, TrajectoryRow, TrialReport, VelocityRow, WeightsRow};
 use crate::backend::sim::scene::{GraspableObject, Scenario};
-use crate::backend::sim::{CameraConfig, SimBackend, SimWorld, CONTROL_PERIOD_S};
+use crate::backend::sim::{CameraConfig, CameraRig, SimBackend, SimWorld, CONTROL_PERIOD_S};
 use crate::backend::{Backend, BackendError, CameraFrame, Command, Limiter, LimiterConfig};
 use crate::control::approach::ApproachParams;
 use crate::control::distance::DistanceMode;
@@ -208,6 +208,19 @@ pub fn run_trial(
     base_dir: &Path,
     opts: &TrialOptions,
 ) -> Result<TrialOutcome, TrialError> {
+    run_trial_on(model, base, base_dir, opts, &mut None)
+}
+
+/// [`run_trial`], rendering with the camera rig in `rig` (which must have been built from
+/// `base`), or with a new one when it is empty; the rig is left in `rig` for the next trial of
+/// `base`, unless the trial failed before its loop.
+pub fn run_trial_on(
+    model: &RobotModel,
+    base: &Scenario,
+    base_dir: &Path,
+    opts: &TrialOptions,
+    rig: &mut Option<CameraRig>,
+) -> Result<TrialOutcome, TrialError> {
     let scenario = base.randomized(opts.seed);
     let goal = scenario.goal().ok_or(TrialError::NoGoal)?.clone();
     tracing::debug!(
@@ -217,12 +230,17 @@ pub fn run_trial(
         yaw_rad = goal.yaw_rad,
         "randomized trial"
     );
-    let mut sim = match opts.stereo {
-        Some(stereo) => {
-            SimBackend::with_stereo(model.clone(), &scenario, base_dir, opts.camera, stereo)?
-        }
-        None => SimBackend::with_camera(model.clone(), &scenario, base_dir, opts.camera)?,
+    let camera_rig = match rig.take() {
+        Some(r) => r,
+        None => CameraRig::new(model, base, base_dir)?,
     };
+    let mut sim = SimBackend::with_rig(
+        model.clone(),
+        &scenario,
+        camera_rig,
+        opts.camera,
+        opts.stereo,
+    )?;
     let goal_start = sim
         .world()
         .object_pose(&goal.id)
@@ -243,6 +261,7 @@ pub fn run_trial(
         frames = plant.robot.inner().frames_rendered(),
         "camera frames rendered"
     );
+    *rig = plant.robot.into_inner().into_rig();
     Ok(outcome)
 }
 

@@ -2,7 +2,7 @@
 
 use std::path::Path;
 
-use super::camera::{CameraConfig, SimCamera};
+use super::camera::{CameraConfig, CameraRig, SimCamera};
 use super::scene::Scenario;
 use super::world::SimWorld;
 use crate::backend::{Backend, BackendError, Command, Observation};
@@ -34,14 +34,8 @@ impl SimBackend {
         base_dir: &Path,
         camera: CameraConfig,
     ) -> Result<SimBackend, BackendError> {
-        let world = SimWorld::new(&model, scenario)?;
-        let mut camera = SimCamera::new(&model, scenario, base_dir, camera)?;
-        camera.tick(&model, &world, true)?;
-        Ok(SimBackend {
-            model,
-            world,
-            camera: Some(camera),
-        })
+        let rig = CameraRig::new(&model, scenario, base_dir)?;
+        SimBackend::with_rig(model, scenario, rig, camera, None)
     }
 
     /// A simulator with the eye-in-hand camera at `camera`'s size and rate and the Bumblebee2
@@ -55,15 +49,36 @@ impl SimBackend {
         camera: CameraConfig,
         stereo: CameraConfig,
     ) -> Result<SimBackend, BackendError> {
+        let rig = CameraRig::new(&model, scenario, base_dir)?;
+        SimBackend::with_rig(model, scenario, rig, camera, Some(stereo))
+    }
+
+    /// A simulator with the eye-in-hand camera (and the stereo pair when `stereo` is given)
+    /// rendering with `rig`, built from `scenario` or from the scenario it was randomized from.
+    pub fn with_rig(
+        model: RobotModel,
+        scenario: &Scenario,
+        rig: CameraRig,
+        camera: CameraConfig,
+        stereo: Option<CameraConfig>,
+    ) -> Result<SimBackend, BackendError> {
         let world = SimWorld::new(&model, scenario)?;
-        let mut camera = SimCamera::new(&model, scenario, base_dir, camera)?;
-        camera.fit_stereo(&model, stereo)?;
+        let mut camera = SimCamera::new(&model, scenario, rig, camera)?;
+        if let Some(stereo) = stereo {
+            camera.fit_stereo(&model, stereo)?;
+        }
         camera.tick(&model, &world, true)?;
         Ok(SimBackend {
             model,
             world,
             camera: Some(camera),
         })
+    }
+
+    /// The camera's renderer and drawables, for the next trial of the same scenario file;
+    /// `None` without a camera.
+    pub fn into_rig(self) -> Option<CameraRig> {
+        self.camera.map(SimCamera::into_rig)
     }
 
     /// Renders the world now from an optical-frame pose of the caller's choosing (world

@@ -127,6 +127,28 @@ struct StereoHead {
     pending: Option<StereoFrame>,
 }
 
+/// A renderer and the drawables of one scenario file: what all the randomized trials of that
+/// file can render with, one after another (randomization moves the objects and the chair and
+/// changes the lights and noise; the drawables stay). A batch keeps one per worker, so each trial
+/// after the first skips creating the device, compiling the pipeline and drawing the labels.
+pub struct CameraRig {
+    renderer: Renderer,
+    scene: RenderScene,
+}
+
+impl CameraRig {
+    /// The renderer and the drawables of `scenario` (textures resolved against `base_dir`).
+    pub fn new(
+        model: &RobotModel,
+        scenario: &Scenario,
+        base_dir: &Path,
+    ) -> Result<CameraRig, BackendError> {
+        let renderer = Renderer::new().map_err(camera_error)?;
+        let scene = RenderScene::new(&renderer, model, scenario, base_dir).map_err(camera_error)?;
+        Ok(CameraRig { renderer, scene })
+    }
+}
+
 /// The cameras and their renderer.
 pub struct SimCamera {
     renderer: Renderer,
@@ -192,17 +214,17 @@ fn check_config(what: &str, c: &CameraConfig) -> Result<(), BackendError> {
 }
 
 impl SimCamera {
-    /// The eye-in-hand camera for `scenario` (textures resolved against `base_dir`).
+    /// The eye-in-hand camera for `scenario`, rendering with `rig`, which must have been built
+    /// from `scenario` or from the scenario it was randomized from.
     pub fn new(
         model: &RobotModel,
         scenario: &Scenario,
-        base_dir: &Path,
+        rig: CameraRig,
         config: CameraConfig,
     ) -> Result<SimCamera, BackendError> {
         check_config("eye camera", &config)?;
         let intrinsics = optic(model, EYE_OPTICAL, 0)?.intrinsics;
-        let renderer = Renderer::new().map_err(camera_error)?;
-        let scene = RenderScene::new(&renderer, model, scenario, base_dir).map_err(camera_error)?;
+        let CameraRig { renderer, scene } = rig;
         Ok(SimCamera {
             renderer,
             scene,
@@ -221,6 +243,14 @@ impl SimCamera {
             noise_seed: scenario.seed ^ CAMERA_NOISE_STREAM,
             rendered: 0,
         })
+    }
+
+    /// The renderer and drawables back, for the next trial of the same scenario file.
+    pub fn into_rig(self) -> CameraRig {
+        CameraRig {
+            renderer: self.renderer,
+            scene: self.scene,
+        }
     }
 
     /// Fits the Bumblebee2 stereo pair, rendering at `config`'s size and rate from the next

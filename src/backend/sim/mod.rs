@@ -13,6 +13,8 @@ pub mod scene;
 mod world;
 
 pub use backend::SimBackend;
-pub use camera::{CameraConfig, SimCamera, EYE_OPTICAL, STEREO_LEFT_OPTICAL, STEREO_RIGHT_OPTICAL};
+pub use camera::{
+    CameraConfig, CameraRig, SimCamera, EYE_OPTICAL, STEREO_LEFT_OPTICAL, STEREO_RIGHT_OPTICAL,
+};
 pub use chair_drive::{ChairDrive, ChairDriveLimits};
 pub use world::{PlantInputs, SimWorld, CONTROL_PERIOD_S, PHYSICS_DT_S, START_ARM_Q_DEG};
