@@ -142,10 +142,9 @@ fn grasp_point(m: &RobotModel) -> (Point3<f64>, f64) {
     (p, approach.y.atan2(approach.x))
 }
 
-#[test]
-fn grasp_and_lift_a_6_cm_box_by_10_cm_without_dropping_it() {
-    let m = RobotModel::load_default().unwrap();
-    let (p, yaw) = grasp_point(&m);
+/// A 6 cm box on a pedestal, centred between the open paddles (9 cm apart).
+fn box_between_the_paddles(m: &RobotModel) -> Scenario {
+    let (p, yaw) = grasp_point(m);
     let top = p.z - 0.03;
     let extra = format!(
         r#"
@@ -167,7 +166,45 @@ yaw_rad = {yaw}
         hz = top / 2.0,
         h = top,
     );
-    let s = scene(&extra);
+    scene(&extra)
+}
+
+#[test]
+fn a_box_between_the_open_paddles_is_no_contact_until_they_close_on_it() {
+    // Regression: rapier's speculative contacts (shapes up to 2 cm apart) counted as touching,
+    // so a paddle 1.5 cm from the box was a contact.
+    let m = RobotModel::load_default().unwrap();
+    let mut b = backend(&box_between_the_paddles(&m));
+    run(&mut b, &Command::stop(), 10);
+    let touching = |b: &SimBackend| -> Vec<String> {
+        b.world()
+            .robot_contacts()
+            .into_iter()
+            .filter(|(_, what)| what == "box")
+            .map(|(link, _)| link)
+            .collect()
+    };
+    assert_eq!(
+        touching(&b),
+        Vec::<String>::new(),
+        "open paddles, 1.5 cm clear"
+    );
+    let close = Command {
+        gripper: GripperCommand::Close,
+        ..Command::stop()
+    };
+    run(&mut b, &close, 30);
+    assert_eq!(
+        touching(&b),
+        ["gripper_left_paddle", "gripper_right_paddle"],
+        "closed on the box"
+    );
+}
+
+#[test]
+fn grasp_and_lift_a_6_cm_box_by_10_cm_without_dropping_it() {
+    let m = RobotModel::load_default().unwrap();
+    let s = box_between_the_paddles(&m);
     let mut b = backend(&s);
     run(&mut b, &Command::stop(), 10);
     let z0 = b.world().object_pose("box").unwrap().translation.z;

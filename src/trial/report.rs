@@ -95,6 +95,9 @@ pub struct TrajectoryRow {
     pub chair: [f64; 3],
     /// The tool point in the world frame (m).
     pub tool_m: [f64; 3],
+    /// The goal object's origin (its centre) in the world frame (m): how far the gripper pushed
+    /// it before the grasp, or carried it after.
+    pub goal_m: [f64; 3],
 }
 
 /// Writes `report.json`, `weights.csv`, `velocities.csv`, `trajectory.csv`, the frames
@@ -142,10 +145,13 @@ pub fn write_trial(
     }
     v.flush()?;
     let mut p = BufWriter::new(std::fs::File::create(dir.join("trajectory.csv"))?);
-    writeln!(p, "t,chair_x,chair_y,chair_yaw,tool_x,tool_y,tool_z")?;
+    writeln!(
+        p,
+        "t,chair_x,chair_y,chair_yaw,tool_x,tool_y,tool_z,goal_x,goal_y,goal_z"
+    )?;
     for r in trajectory {
-        let ([x, y, yaw], [tx, ty, tz]) = (r.chair, r.tool_m);
-        writeln!(p, "{},{x},{y},{yaw},{tx},{ty},{tz}", r.t_s)?;
+        let ([x, y, yaw], [tx, ty, tz], [gx, gy, gz]) = (r.chair, r.tool_m, r.goal_m);
+        writeln!(p, "{},{x},{y},{yaw},{tx},{ty},{tz},{gx},{gy},{gz}", r.t_s)?;
     }
     p.flush()?;
     let plots = [

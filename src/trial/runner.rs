@@ -411,6 +411,9 @@ pub fn drive_observed<P: TrialPlant>(
                 tool_m: world
                     .frame_pose(model, "tool")
                     .map_or([f64::NAN; 3], |p| p.translation.vector.into()),
+                goal_m: world
+                    .object_pose(&goal.id)
+                    .map_or([f64::NAN; 3], |p| p.translation.vector.into()),
             }
         }));
         if let Some((link, what)) = plant.with_world(|world| {

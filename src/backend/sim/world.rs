@@ -30,6 +30,10 @@ const STEPS_PER_TICK: u32 = 12;
 /// held arm creeps during the grasp and IBVS never settles (2 of 10 shelf trials timed out).
 const SOLVER_SUBSTEPS: usize = 3;
 
+/// Natural frequency of contacts between moving bodies (Hz; rapier's default is 30).
+const CONTACT_HZ: f32 = 60.0;
+/// Largest gap between two shapes that counts as touching in [`SimWorld::robot_contacts`] (m).
+pub const TOUCH_M: f32 = 1e-3;
 /// Collision group of the robot's own colliders (excluded from its IR rays).
 const ROBOT_GROUP: Group = Group::GROUP_1;
 /// Collision group of the world: floor, furniture, obstacles, objects.
@@ -192,6 +196,18 @@ impl SimWorld {
         physics.gravity = Vector::new(0.0, 0.0, -9.81);
         physics.integration_parameters.dt = PHYSICS_DT_S as f32;
         physics.integration_parameters.num_solver_iterations = SOLVER_SUBSTEPS;
+        // rapier's contact recycling keeps a pair's contact points while the pair has moved less
+        // than 5 cm since their last update. The open paddles sliding along the goal's sides
+        // then pushed it with stale contacts: on obstacle seed 9648886400068060533 the final
+        // approach shoved the box 10.6 cm along the table (0.1 cm without recycling).
+        physics.integration_parameters.contact_recycling = false;
+        // With fresh contacts each step, rapier's default 30 Hz softness between two moving
+        // bodies let the 20 N paddles sink 3.5 mm into each side of a 6 cm box; 60 Hz, the
+        // default against fixed bodies, holds them at its faces.
+        physics
+            .integration_parameters
+            .contact_softness
+            .natural_frequency = CONTACT_HZ;
 
         let world_groups =
             InteractionGroups::new(WORLD_GROUP, Group::ALL, InteractionTestMode::And);
@@ -569,11 +585,17 @@ impl SimWorld {
     }
 
     /// Ground truth: the robot's links touching the world now, as (link, world id) pairs
-    /// (furniture parts are named `<furniture>/<part>`; the floor is not counted).
+    /// (furniture parts are named `<furniture>/<part>`; the floor is not counted). Touching is
+    /// a contact point at most [`TOUCH_M`] apart: rapier's solver also keeps speculative contacts
+    /// of shapes up to its prediction distance (2 cm) apart, which are near misses.
     pub fn robot_contacts(&self) -> Vec<(String, String)> {
         let mut out = Vec::new();
         for pair in self.physics.narrow_phase.contact_pairs() {
-            if !pair.has_any_active_contact() {
+            let touching = pair
+                .manifolds()
+                .iter()
+                .any(|m| m.points.iter().any(|p| p.dist <= TOUCH_M));
+            if !touching {
                 continue;
             }
             let (a, b) = (pair.collider1, pair.collider2);
