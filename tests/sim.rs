@@ -106,7 +106,25 @@ fn turning_90_degrees_in_place_is_within_2_degrees() {
     let turned = wrap(th - th0).to_degrees();
     assert!((turned - 90.0).abs() < 2.0, "turned {turned} deg");
     let moved = ((x - x0).powi(2) + (y - y0).powi(2)).sqrt();
-    assert!(moved < 0.05, "the axle midpoint wandered {moved} m");
+    // Regression: with the chassis's mass on rapier's free multibody root, the chair turned
+    // about its centre of mass, 6.6 cm ahead of the axle, and the midpoint wandered 10 cm.
+    assert!(moved < 0.015, "the axle midpoint wandered {moved} m");
+}
+
+#[test]
+fn a_resting_chair_keeps_its_heading_and_place() {
+    // Regression: a resting chair crept 10.5 mrad in yaw in 20 s while the arm's joint motors
+    // were part of the chassis's multibody, solved with one iteration per substep.
+    let s = scene("");
+    let mut b = backend(&s);
+    run(&mut b, &Command::stop(), 20); // settled on the casters
+    let [x0, y0, th0] = b.world().chair_pose();
+    run(&mut b, &Command::stop(), 400); // 20 s
+    let [x, y, th] = b.world().chair_pose();
+    let crept = wrap(th - th0).abs();
+    assert!(crept < 5e-4, "heading crept {crept} rad in 20 s");
+    let moved = ((x - x0).powi(2) + (y - y0).powi(2)).sqrt();
+    assert!(moved < 1e-3, "the chair slid {moved} m in 20 s");
 }
 
 #[test]

@@ -451,7 +451,7 @@ fn step(
         ..
     } = p;
     world
-        .advance(model, &inputs, TICK_STEPS)
+        .advance(&inputs, TICK_STEPS)
         .map_err(|e| e.to_string())?;
     // The emulated webcam streams every frame, wanted or not, as the real one does.
     sim_camera

@@ -135,7 +135,7 @@ impl Backend for SimBackend {
     }
 
     fn write(&mut self, command: &Command) -> Result<(), BackendError> {
-        self.world.apply(&self.model, command)?;
+        self.world.apply(command)?;
         if let Some(camera) = self.camera.as_mut() {
             camera.tick(&self.model, &self.world, command.camera_wanted)?;
         }

@@ -7,6 +7,7 @@ mod convert;
 mod exposure;
 mod fold;
 pub mod ir;
+mod kinematic_arm;
 mod motion_blur;
 pub mod render;
 pub mod scene;

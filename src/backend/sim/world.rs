@@ -1,5 +1,6 @@
-//! `SimWorld`: the WMRA as one rapier multibody on the floor of a scenario, with the chair's
-//! drive, the arm's joint motors, the force-limited gripper and the infrared sensors.
+//! `SimWorld`: the WMRA on the floor of a scenario in rapier: the chair a multibody on its drive
+//! wheels, the arm kinematic links servoed to the commanded joint rates (`KinematicArm`), the
+//! force-limited paddles on prismatic joints, and the infrared sensors.
 
 use std::collections::HashMap;
 
@@ -7,12 +8,13 @@ use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rapier3d::prelude::*;
-use rapier3d_urdf::{UrdfLoaderOptions, UrdfMultibodyOptions, UrdfRobot};
+use rapier3d_urdf::{UrdfLoaderOptions, UrdfRobot};
 
 use super::chair_drive::{ChairDrive, ChairDriveLimits};
 use super::convert::{from_pose, to_pose, to_vec};
-use super::fold::fold_fixed_links;
+use super::fold::{fold_chain_inertia, fold_fixed_links, split_root_mass};
 use super::ir::SimulatedIr;
+use super::kinematic_arm::{ArmJoint, KinematicArm};
 use super::scene::{ObjectShape, Scenario};
 use crate::backend::ir_model::IrSensorModel;
 use crate::backend::joystick::{JoystickCalibration, JoystickVolts};
@@ -26,9 +28,14 @@ pub const CONTROL_PERIOD_S: f64 = 0.05;
 /// Physics steps per control period.
 const STEPS_PER_TICK: u32 = 12;
 /// Solver substeps per physics step (rapier's default is 4). With 3 the chair's path matches 4
-/// substeps' within 1 mm and 1 mrad over 4 s of driving and turning (`wmra sim`); with 2 the
-/// held arm creeps during the grasp and IBVS never settles (2 of 10 shelf trials timed out).
+/// substeps' within 1 mm and 1 mrad over 4 s of driving and turning (`wmra sim`); with 2 a
+/// lifted cereal box slid 1.4 mm down the paddles in the first 5 cm of the lift, 0.1 mm with 3.
 const SOLVER_SUBSTEPS: usize = 3;
+
+/// Solver iterations per substep (rapier's default is 1). The paddles are 0.1 kg bodies on the
+/// kinematic arm: with 1 iteration their friction let a lifted 0.45 kg cereal box slide out of a
+/// 20 N grip; with 2 it slid 1.5 mm in the first 5 cm of a lift, with 4 it holds.
+const PGS_ITERATIONS: usize = 4;
 
 /// Natural frequency of contacts between moving bodies (Hz; rapier's default is 30).
 const CONTACT_HZ: f32 = 60.0;
@@ -48,9 +55,6 @@ const PADDLE_SPEED_M_S: f64 = 0.04;
 /// Paddle motor velocity gain (N per m/s) and holding stiffness (N/m), force-based.
 const PADDLE_GAIN_N_S_M: f32 = 5.0e3;
 const PADDLE_HOLD_N_M: f32 = 2.0e4;
-/// Arm joint motor gains (acceleration-based: 1/s^2 and 1/s).
-const ARM_STIFFNESS: f32 = 1.0e5;
-const ARM_DAMPING: f32 = 2.0e3;
 /// Drive-wheel motor gain (1/s) and torque limit (N m).
 const WHEEL_DAMPING: f32 = 1.0e4;
 const WHEEL_TORQUE_NM: f32 = 60.0;
@@ -58,13 +62,6 @@ const WHEEL_TORQUE_NM: f32 = 60.0;
 const TYRE_FRICTION: f32 = 1.0;
 const CASTER_FRICTION: f32 = 0.02;
 const PAD_FRICTION: f32 = 1.2;
-
-/// One actuated joint of the multibody and the axis it moves along.
-#[derive(Debug, Clone, Copy)]
-struct Slot {
-    handle: MultibodyJointHandle,
-    axis: JointAxis,
-}
 
 /// The gripper's current drive.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -99,10 +96,12 @@ pub struct PlantInputs {
 pub struct SimWorld {
     physics: PhysicsWorld,
     steps: u64,
-    arm: [Slot; ARM_DOF],
-    arm_target: [f64; ARM_DOF],
-    wheels: [Slot; 2],
-    paddles: [Slot; 2],
+    /// The arm: kinematic links posed from the chassis and the integrated joint rates.
+    arm: KinematicArm,
+    /// The drive wheels' joints in the chassis multibody, left then right.
+    wheels: [MultibodyJointHandle; 2],
+    /// The paddles' prismatic joints on the last arm link, left then right.
+    paddles: [ImpulseJointHandle; 2],
     paddle_drive: PaddleDrive,
     /// Paddle positions to hold while stopped (m).
     paddle_hold: [f64; 2],
@@ -158,6 +157,97 @@ fn lock_casters(urdf: &mut rapier3d_urdf::urdf_rs::Robot) {
     }
 }
 
+/// The robot's rigid bodies, colliders and joints as inserted into the physics world.
+struct InsertedRobot {
+    /// Every physics link: its name, body and colliders (in its URDF collision order).
+    links: Vec<(String, RigidBodyHandle, Vec<ColliderHandle>)>,
+    /// The arm's joints by name; their links are kinematic bodies without a joint.
+    arm: HashMap<String, ArmJoint>,
+    /// The paddles' joints by name: impulse joints from the last arm link.
+    paddles: HashMap<String, ImpulseJointHandle>,
+    /// Every other joint (the drive wheels, the chassis's mass carrier) by name, in one
+    /// multibody rooted at the chassis.
+    multibody: HashMap<String, MultibodyJointHandle>,
+}
+
+/// Inserts `robot`, loaded from `urdf`, into `physics`: the links that the joints named in
+/// `arm` move become kinematic bodies posed by a `KinematicArm`, the joints named in
+/// `paddles` impulse joints, and the rest one multibody (the chassis, its mass carrier and the
+/// drive wheels) without self-contacts.
+fn insert_robot(
+    physics: &mut PhysicsWorld,
+    robot: UrdfRobot,
+    urdf: &rapier3d_urdf::urdf_rs::Robot,
+    arm: &[&str],
+    paddles: &[&str],
+) -> InsertedRobot {
+    let joint_name = |j: &rapier3d_urdf::UrdfJoint| urdf.joints[j.urdf_joint_index].name.clone();
+    let kinematic: Vec<usize> = robot
+        .joints
+        .iter()
+        .filter(|j| arm.contains(&joint_name(j).as_str()))
+        .map(|j| j.link2)
+        .collect();
+    let mut links = Vec::with_capacity(robot.links.len());
+    for (k, link) in robot.links.into_iter().enumerate() {
+        let mut body = link.body;
+        if kinematic.contains(&k) {
+            body.set_body_type(RigidBodyType::KinematicPositionBased, false);
+        }
+        let handle = physics.bodies.insert(body);
+        let colliders = link
+            .colliders
+            .into_iter()
+            .map(|c| {
+                physics
+                    .colliders
+                    .insert_with_parent(c.collider, handle, &mut physics.bodies)
+            })
+            .collect();
+        let name = urdf.links[link.urdf_link_index].name.clone();
+        links.push((name, handle, colliders));
+    }
+    let mut inserted = InsertedRobot {
+        links,
+        arm: HashMap::new(),
+        paddles: HashMap::new(),
+        multibody: HashMap::new(),
+    };
+    for j in robot.joints {
+        let name = joint_name(&j);
+        let (parent, child) = (inserted.links[j.link1].1, inserted.links[j.link2].1);
+        if arm.contains(&name.as_str()) {
+            let joint = ArmJoint {
+                parent,
+                child,
+                frame_in_parent: from_pose(&j.joint.local_frame1),
+                frame_in_child: from_pose(&j.joint.local_frame2),
+            };
+            inserted.arm.insert(name, joint);
+        } else if paddles.contains(&name.as_str()) {
+            let handle = physics.impulse_joints.insert(parent, child, j.joint, true);
+            inserted.paddles.insert(name, handle);
+        } else if let Some(handle) = physics
+            .multibody_joints
+            .insert(parent, child, j.joint, true)
+        {
+            if let Some((mb, _)) = physics.multibody_joints.get_mut(handle) {
+                mb.set_self_contacts_enabled(false);
+            }
+            inserted.multibody.insert(name, handle);
+        }
+    }
+    inserted
+}
+
+/// The joint `name` in `found`, or an error naming it.
+fn joint<T: Copy>(found: &HashMap<String, T>, name: &str) -> Result<T, BackendError> {
+    found
+        .get(name)
+        .copied()
+        .ok_or_else(|| device(format!("joint {name} not found in the physics model")))
+}
+
 /// The rigid body `link` rides on and its pose there, from `SimWorld::link_bodies`.
 fn body_in(
     link_bodies: &[(String, RigidBodyHandle, Isometry3<f64>)],
@@ -196,6 +286,7 @@ impl SimWorld {
         physics.gravity = Vector::new(0.0, 0.0, -9.81);
         physics.integration_parameters.dt = PHYSICS_DT_S as f32;
         physics.integration_parameters.num_solver_iterations = SOLVER_SUBSTEPS;
+        physics.integration_parameters.num_internal_pgs_iterations = PGS_ITERATIONS;
         // rapier's contact recycling keeps a pair's contact points while the pair has moved less
         // than 5 cm since their last update. The open paddles sliding along the goal's sides
         // then pushed it with stale contacts: on obstacle seed 9648886400068060533 the final
@@ -284,32 +375,54 @@ impl SimWorld {
         }
         lock_casters(&mut urdf);
         let folding = fold_fixed_links(&mut urdf);
+        let start_q = START_ARM_Q_DEG.map(f64::to_radians);
+        let chain: Vec<(&str, f64)> = model
+            .arm
+            .joints
+            .iter()
+            .zip(start_q)
+            .map(|(j, q)| (j.name.as_str(), q))
+            .collect();
+        fold_chain_inertia(&mut urdf, &model.root_link, &chain).map_err(|joint| {
+            device(format!(
+                "arm joint {joint} does not continue the chain from {}",
+                model.root_link
+            ))
+        })?;
+        let carrier = format!("{}_mass", model.root_link);
+        split_root_mass(&mut urdf, &model.root_link, &carrier)
+            .map_err(|root| device(format!("root link {root} not found in the physics model")))?;
         let robot = UrdfRobot::from_robot(&urdf, options, std::path::Path::new("."));
-        let link_index: Vec<usize> = robot.links.iter().map(|l| l.urdf_link_index).collect();
-        let joint_index: Vec<usize> = robot.joints.iter().map(|j| j.urdf_joint_index).collect();
-        let handles = robot.insert_using_multibody_joints(
-            &mut physics.bodies,
-            &mut physics.colliders,
-            &mut physics.multibody_joints,
-            UrdfMultibodyOptions::DISABLE_SELF_CONTACTS,
-        );
+        let arm_names: Vec<&str> = model.arm.joints.iter().map(|j| j.name.as_str()).collect();
+        let paddle_names = [
+            model.gripper.paddles[0].name.as_str(),
+            model.gripper.paddles[1].name.as_str(),
+        ];
+        let inserted = insert_robot(&mut physics, robot, &urdf, &arm_names, &paddle_names);
         let robot_groups =
             InteractionGroups::new(ROBOT_GROUP, WORLD_GROUP, InteractionTestMode::And);
         let contact_groups =
             InteractionGroups::new(ROBOT_GROUP, FLOOR_GROUP, InteractionTestMode::And);
         let mut body_of_link = HashMap::new();
         let mut robot_colliders = HashMap::new();
-        for (k, link) in handles.links.iter().enumerate() {
-            let name = urdf.links[link_index[k]].name.as_str();
-            body_of_link.insert(name.to_string(), link.body);
+        for (name, body, colliders) in &inserted.links {
+            body_of_link.insert(name.clone(), *body);
+            let kinematic = inserted.arm.values().any(|j| j.child == *body);
             let owners = folding.collision_owners.get(name);
-            for (i, c) in link.colliders.iter().enumerate() {
+            for (i, c) in colliders.iter().enumerate() {
                 // Named by the link it belongs to in the model, folded or not.
-                let owner = owners.and_then(|o| o.get(i)).map_or(name, String::as_str);
-                robot_colliders.insert(c.handle, owner.to_string());
-                if let Some(col) = physics.colliders.get_mut(c.handle) {
+                let owner = owners.and_then(|o| o.get(i)).unwrap_or(name);
+                robot_colliders.insert(*c, owner.clone());
+                if let Some(col) = physics.colliders.get_mut(*c) {
                     col.set_collision_groups(robot_groups);
                     col.set_friction(friction_of(owner));
+                    if kinematic {
+                        // rapier skips kinematic-fixed pairs by default; the collision judge
+                        // must see the arm touch the furniture.
+                        col.set_active_collision_types(
+                            ActiveCollisionTypes::default() | ActiveCollisionTypes::KINEMATIC_FIXED,
+                        );
+                    }
                 }
             }
         }
@@ -345,30 +458,33 @@ impl SimWorld {
                 Some(body),
             );
         }
-        let slot = |name: &str, axis: JointAxis| -> Result<Slot, BackendError> {
-            let k = joint_index
-                .iter()
-                .position(|&i| urdf.joints[i].name == name)
-                .ok_or_else(|| device(format!("joint {name} not found in the physics model")))?;
-            let handle = handles.joints[k]
-                .joint
-                .ok_or_else(|| device(format!("joint {name} did not become a multibody joint")))?;
-            Ok(Slot { handle, axis })
-        };
-        let arm: [Slot; ARM_DOF] = {
+        let arm_joints: [ArmJoint; ARM_DOF] = {
             let mut v = Vec::with_capacity(ARM_DOF);
-            for j in &model.arm.joints {
-                v.push(slot(&j.name, JointAxis::AngX)?);
+            for name in &arm_names {
+                v.push(joint(&inserted.arm, name)?);
             }
             v.try_into().map_err(|_| device("arm joints"))?
         };
+        let arm = KinematicArm::new(arm_joints, start_q, model.arm_lower(), model.arm_upper())
+            .map_err(|i| {
+                device(format!(
+                    "arm joint {} does not hang from the previous joint's link",
+                    arm_names[i]
+                ))
+            })?;
         let wheels = [
-            slot(&model.joints[model.wheel_joints[0]].name, JointAxis::AngX)?,
-            slot(&model.joints[model.wheel_joints[1]].name, JointAxis::AngX)?,
+            joint(
+                &inserted.multibody,
+                &model.joints[model.wheel_joints[0]].name,
+            )?,
+            joint(
+                &inserted.multibody,
+                &model.joints[model.wheel_joints[1]].name,
+            )?,
         ];
         let paddles = [
-            slot(&model.gripper.paddles[0].name, JointAxis::LinX)?,
-            slot(&model.gripper.paddles[1].name, JointAxis::LinX)?,
+            joint(&inserted.paddles, paddle_names[0])?,
+            joint(&inserted.paddles, paddle_names[1])?,
         ];
         let body = |name: &str| {
             body_in(&link_bodies, name)
@@ -392,12 +508,10 @@ impl SimWorld {
                 ),
             });
         }
-        let arm_target = START_ARM_Q_DEG.map(f64::to_radians);
         let mut world = SimWorld {
             physics,
             steps: 0,
             arm,
-            arm_target,
             wheels,
             paddles,
             paddle_drive: PaddleDrive::Stopped,
@@ -420,112 +534,90 @@ impl SimWorld {
             model.gripper.paddles[1].limits.upper,
         ];
         world.paddle_hold = open;
-        world.set_start_pose(&arm_target, open)?;
-        world.configure_motors(model, &[0.0; ARM_DOF], [0.0; 2]);
+        world.set_start_pose(open);
+        world.configure_motors([0.0; 2]);
         Ok(world)
     }
 
-    /// Puts the arm at `q` (rad) and the paddles at `paddles` (m) instantly, before the first step.
-    fn set_start_pose(
-        &mut self,
-        q: &[f64; ARM_DOF],
-        paddles: [f64; 2],
-    ) -> Result<(), BackendError> {
-        let joints = &mut self.physics.multibody_joints;
-        let targets = self
-            .arm
-            .iter()
-            .zip(q.iter())
-            .chain(self.paddles.iter().zip(paddles.iter()));
-        let mut offsets = Vec::with_capacity(ARM_DOF + 2);
-        for (slot, value) in targets {
-            let (mb, link_id) = joints
-                .get(slot.handle)
-                .ok_or_else(|| device("joint missing"))?;
-            let link = mb.link(link_id).ok_or_else(|| device("link missing"))?;
-            offsets.push((link.assembly_id(), *value));
+    /// Puts the arm at its joint angles and the paddles at `paddles` (m) instantly, before the
+    /// first step.
+    fn set_start_pose(&mut self, paddles: [f64; 2]) {
+        let chassis = self.body_pose(self.chassis);
+        self.arm.place(&mut self.physics.bodies, &chassis);
+        for (handle, x) in self.paddles.iter().zip(paddles) {
+            let Some(j) = self.physics.impulse_joints.get(*handle) else {
+                continue;
+            };
+            let (on, paddle) = (j.body1(), j.body2());
+            let slide = Translation3::new(x, 0.0, 0.0);
+            let pose = self.body_pose(on)
+                * from_pose(&j.data.local_frame1)
+                * slide
+                * from_pose(&j.data.local_frame2).inverse();
+            if let Some(b) = self.physics.bodies.get_mut(paddle) {
+                b.set_position(to_pose(&pose), true);
+            }
         }
-        let (mb, _) = joints
-            .get_mut(self.arm[0].handle)
-            .ok_or_else(|| device("robot multibody missing"))?;
-        let mut disp = vec![0.0f32; mb.ndofs()];
-        for (off, value) in offsets {
-            disp[off] = value as f32;
-        }
-        mb.apply_displacements(&disp);
-        mb.forward_kinematics(&self.physics.bodies, true);
-        mb.update_rigid_bodies(&mut self.physics.bodies, true);
-        Ok(())
     }
 
-    /// Sets every motor target for the next control period.
-    fn configure_motors(
-        &mut self,
-        model: &RobotModel,
-        rates: &[f64; ARM_DOF],
-        wheel_rates: [f64; 2],
-    ) {
-        for (i, (joint, rate)) in model.arm.joints.iter().zip(rates).enumerate() {
-            let effort = joint.limits.effort as f32;
-            let (target, rate) = (self.arm_target[i] as f32, *rate as f32);
-            self.with_joint(self.arm[i], |j, axis| {
-                j.set_motor(axis, target, rate, ARM_STIFFNESS, ARM_DAMPING);
-                j.set_motor_max_force(axis, effort);
-            });
-        }
+    /// Sets the wheel and paddle motor targets for the next physics step.
+    fn configure_motors(&mut self, wheel_rates: [f64; 2]) {
         for (k, rate) in wheel_rates.iter().enumerate() {
             let rate = *rate as f32;
-            self.with_joint(self.wheels[k], |j, axis| {
-                j.set_motor_velocity(axis, rate, WHEEL_DAMPING);
-                j.set_motor_max_force(axis, WHEEL_TORQUE_NM);
-            });
+            if let Some(j) = self.wheel_joint(k) {
+                j.set_motor_velocity(JointAxis::AngX, rate, WHEEL_DAMPING);
+                j.set_motor_max_force(JointAxis::AngX, WHEEL_TORQUE_NM);
+            }
         }
         let force = self.paddle_effort_n as f32;
         for k in 0..2 {
             let drive = self.paddle_drive;
             let held = self.paddle_hold[k] as f32;
-            self.with_joint(self.paddles[k], |j, axis| {
-                // Force-based, so a paddle stalled on an object squeezes with the full force
-                // limit: the velocity gain reaches 20 N at a 4 mm/s stall.
-                j.set_motor_model(axis, MotorModel::ForceBased);
-                match drive {
-                    PaddleDrive::Opening => {
-                        j.set_motor_velocity(axis, PADDLE_SPEED_M_S as f32, PADDLE_GAIN_N_S_M)
-                    }
-                    PaddleDrive::Closing => {
-                        j.set_motor_velocity(axis, -PADDLE_SPEED_M_S as f32, PADDLE_GAIN_N_S_M)
-                    }
-                    PaddleDrive::Stopped => {
-                        j.set_motor(axis, held, 0.0, PADDLE_HOLD_N_M, PADDLE_GAIN_N_S_M)
-                    }
-                };
-                j.set_motor_max_force(axis, force);
-            });
+            let Some(joint) = self.physics.impulse_joints.get_mut(self.paddles[k], false) else {
+                continue;
+            };
+            let (j, axis) = (&mut joint.data, JointAxis::LinX);
+            // Force-based, so a paddle stalled on an object squeezes with the full force
+            // limit: the velocity gain reaches 20 N at a 4 mm/s stall.
+            j.set_motor_model(axis, MotorModel::ForceBased);
+            match drive {
+                PaddleDrive::Opening => {
+                    j.set_motor_velocity(axis, PADDLE_SPEED_M_S as f32, PADDLE_GAIN_N_S_M)
+                }
+                PaddleDrive::Closing => {
+                    j.set_motor_velocity(axis, -PADDLE_SPEED_M_S as f32, PADDLE_GAIN_N_S_M)
+                }
+                PaddleDrive::Stopped => {
+                    j.set_motor(axis, held, 0.0, PADDLE_HOLD_N_M, PADDLE_GAIN_N_S_M)
+                }
+            };
+            j.set_motor_max_force(axis, force);
         }
     }
 
-    fn with_joint(&mut self, slot: Slot, f: impl FnOnce(&mut GenericJoint, JointAxis)) {
-        if let Some((mb, link_id)) = self.physics.multibody_joints.get_mut(slot.handle) {
-            if let Some(link) = mb.link_mut(link_id) {
-                f(&mut link.joint.data, slot.axis);
-            }
-        }
+    /// Wheel `k`'s joint in the chassis multibody.
+    fn wheel_joint(&mut self, k: usize) -> Option<&mut GenericJoint> {
+        let (mb, link_id) = self.physics.multibody_joints.get_mut(self.wheels[k])?;
+        mb.link_mut(link_id).map(|link| &mut link.joint.data)
     }
 
-    fn coordinate(&self, slot: Slot) -> f64 {
+    /// Wheel `k`'s angle (rad).
+    fn wheel_angle(&self, k: usize) -> f64 {
         self.physics
             .multibody_joints
-            .get(slot.handle)
+            .get(self.wheels[k])
             .and_then(|(mb, link_id)| mb.link(link_id))
-            .map(|link| {
-                let c = link.joint().coords();
-                let i = match slot.axis {
-                    JointAxis::LinX => 0,
-                    _ => 3,
-                };
-                f64::from(c[i])
-            })
-            .unwrap_or(f64::NAN)
+            .map_or(f64::NAN, |link| f64::from(link.joint().coords()[3]))
+    }
+
+    /// Paddle `k`'s position along its joint axis (m, 0 closed at the centre line).
+    fn paddle_position(&self, k: usize) -> f64 {
+        let Some(j) = self.physics.impulse_joints.get(self.paddles[k]) else {
+            return f64::NAN;
+        };
+        let on = self.body_pose(j.body1()) * from_pose(&j.data.local_frame1);
+        let paddle = self.body_pose(j.body2()) * from_pose(&j.data.local_frame2);
+        (on.inverse() * paddle).translation.x
     }
 
     /// Simulated time (s).
@@ -535,20 +627,17 @@ impl SimWorld {
 
     /// Arm joint angles (rad) as the encoders report them.
     pub fn arm_q(&self) -> [f64; ARM_DOF] {
-        std::array::from_fn(|i| self.coordinate(self.arm[i]))
+        self.arm.q()
     }
 
     /// Drive-wheel angles, left then right (rad).
     pub fn wheel_angles(&self) -> [f64; 2] {
-        [
-            self.coordinate(self.wheels[0]),
-            self.coordinate(self.wheels[1]),
-        ]
+        [self.wheel_angle(0), self.wheel_angle(1)]
     }
 
     /// Opening between the paddles (m).
     pub fn gripper_opening_m(&self) -> f64 {
-        self.coordinate(self.paddles[0]) + self.coordinate(self.paddles[1])
+        self.paddle_position(0) + self.paddle_position(1)
     }
 
     /// Latest IR outputs (V), in the order of `model.sensors.ir`.
@@ -652,7 +741,7 @@ impl SimWorld {
     }
 
     /// Applies `command` for one control period and advances the physics to the next tick.
-    pub fn apply(&mut self, model: &RobotModel, command: &Command) -> Result<(), BackendError> {
+    pub fn apply(&mut self, command: &Command) -> Result<(), BackendError> {
         let joystick = self
             .joystick
             .volts_for(command.chair_v_m_s, command.chair_omega_rad_s);
@@ -661,7 +750,7 @@ impl SimWorld {
             arm_rates_rad_s: command.arm_rates_rad_s,
             gripper: command.gripper,
         };
-        self.advance(model, &inputs, STEPS_PER_TICK)
+        self.advance(&inputs, STEPS_PER_TICK)
     }
 
     /// The joystick calibration the simulated chair's controller reads its inputs with.
@@ -671,12 +760,7 @@ impl SimWorld {
 
     /// Drives the plant with device-level inputs for `steps` physics steps of `PHYSICS_DT_S`
     /// (the emulators do this at their own rate; `apply` does it for one control period).
-    pub fn advance(
-        &mut self,
-        model: &RobotModel,
-        inputs: &PlantInputs,
-        steps: u32,
-    ) -> Result<(), BackendError> {
+    pub fn advance(&mut self, inputs: &PlantInputs, steps: u32) -> Result<(), BackendError> {
         self.drive.set_input(inputs.joystick);
         self.paddle_drive = match inputs.gripper {
             GripperCommand::Open => PaddleDrive::Opening,
@@ -684,11 +768,23 @@ impl SimWorld {
             GripperCommand::Hold => self.paddle_drive,
         };
         for _ in 0..steps {
-            for i in 0..ARM_DOF {
-                self.arm_target[i] += inputs.arm_rates_rad_s[i] * PHYSICS_DT_S;
-            }
+            // The links' poses at the end of the step ride the chassis where its present
+            // velocity takes it; the next step starts from where it really got to.
+            let chassis = self
+                .physics
+                .bodies
+                .get(self.chassis)
+                .map_or_else(Isometry3::identity, |b| {
+                    from_pose(&b.predict_position_using_velocity(PHYSICS_DT_S as f32))
+                });
+            self.arm.drive(
+                &mut self.physics.bodies,
+                &chassis,
+                &inputs.arm_rates_rad_s,
+                PHYSICS_DT_S,
+            );
             let wheel_rates = self.drive.step(PHYSICS_DT_S, &self.chair);
-            self.configure_motors(model, &inputs.arm_rates_rad_s, wheel_rates);
+            self.configure_motors(wheel_rates);
             self.physics.step();
             self.steps += 1;
             self.sample_ir();
