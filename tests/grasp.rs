@@ -109,14 +109,17 @@ fn ibvs_from_a_perturbed_pose_converges_closes_and_lifts() {
     }
     b.write(&Command::stop()).unwrap();
     task.begin_grasp(b.read().unwrap().t_s);
-    let mut errors = Vec::new();
+    // (stage, error) of every matched frame, with the stage it was servoed in: the standoff
+    // behind the grasp pose first, then the final approach.
+    let mut errors: Vec<(bool, f64)> = Vec::new();
     for _ in 0..600 {
         let obs = b.read().unwrap();
+        let standoff = task.ibvs_at_standoff_stage();
         let c = task.update(&m, &obs);
         b.write(&c).unwrap();
         if let Some(e) = task.ibvs_error() {
-            if errors.last() != Some(&e) {
-                errors.push(e);
+            if errors.last().map(|(_, l)| *l) != Some(e) {
+                errors.push((standoff, e));
             }
         }
         if !matches!(task.phase(), Phase::Grasp) {
@@ -128,12 +131,28 @@ fn ibvs_from_a_perturbed_pose_converges_closes_and_lifts() {
         "ended in {:?}",
         task.phase()
     );
-    let (first, last) = (errors[0], *errors.last().unwrap());
-    assert!(last < 0.1 * first, "error {first} -> {last}");
-    // Roughly exponential while well above the final residual: every fifth matched frame the
-    // error has shrunk by a tenth.
-    for w in errors.windows(6).filter(|w| w[0] > 3.0 * last) {
-        assert!(w[5] < 0.9 * w[0], "error did not decay: {w:?}");
+    // Each stage servos to its own view, so the error starts afresh at the switch (regression:
+    // one window across the switch read the standoff's residual and the new stage's first
+    // error as no decay). Per stage it ends below a tenth of where it began and decays roughly
+    // exponentially while well above its residual: every fifth matched frame by a tenth.
+    for standoff in [true, false] {
+        let e: Vec<f64> = errors
+            .iter()
+            .filter(|(s, _)| *s == standoff)
+            .map(|(_, e)| *e)
+            .collect();
+        assert!(e.len() >= 6, "standoff stage {standoff}: {e:?}");
+        let (first, last) = (e[0], *e.last().unwrap());
+        assert!(
+            last < 0.1 * first,
+            "standoff stage {standoff}: error {first} -> {last}"
+        );
+        for w in e.windows(6).filter(|w| w[0] > 3.0 * last) {
+            assert!(
+                w[5] < 0.9 * w[0],
+                "standoff stage {standoff}: error did not decay: {w:?}"
+            );
+        }
     }
     // Close, lift and deliver: the box leaves its pedestal with the gripper.
     let z0 = pose.translation.z;

@@ -715,3 +715,16 @@ fn ratio_test_and_cluster_rejection_follow_appendix_a() {
     assert_eq!(cluster_inliers(&pts), vec![0, 1, 2, 3]);
     assert!(cluster_inliers(&[]).is_empty());
 }
+
+#[test]
+fn matches_far_off_do_not_pull_the_cluster_anchor_off_the_object() {
+    // Regression (shelf seed 14072917602864530048): 12 matches on the object, 3 on the paddle's
+    // corner in the image's bottom right and a stray one where the centre of their bounding box
+    // falls. Anchored there, the cluster was that one match.
+    let mut pts: Vec<[f64; 2]> = (0..12)
+        .map(|k| [140.0 + 5.0 * f64::from(k), 60.0 + 4.0 * f64::from(k)])
+        .collect();
+    pts.extend([[262.0, 228.0]; 3]);
+    pts.push([201.0, 144.0]);
+    assert_eq!(cluster_inliers(&pts), (0..12).collect::<Vec<_>>());
+}

@@ -442,6 +442,12 @@ impl TaskMachine {
         self.ibvs_error
     }
 
+    /// True while IBVS servos to the pre-grasp standoff, the first of its two stages; false in
+    /// the final approach (and before and after the grasp phase, once it has begun).
+    pub fn ibvs_at_standoff_stage(&self) -> bool {
+        self.pre_grasp
+    }
+
     /// One control cycle: the command for the next period.
     pub fn update(&mut self, model: &RobotModel, obs: &Observation) -> Command {
         self.map_platform(model, obs);

@@ -37,7 +37,7 @@ pub struct GoalMatch {
     /// Homography from goal-image px to frame px (`h[2][2] = 1`), `None` when RANSAC found no
     /// non-degenerate model (then `pairs` are the thesis's cluster-filtered matches).
     pub homography: Option<[[f64; 3]; 3]>,
-    /// Matches that passed the ratio test.
+    /// Matches that passed the ratio test, one per frame keypoint position.
     pub ratio_test_matches: usize,
     /// Matches that survived the cluster outlier rejection.
     pub cluster_matches: usize,
@@ -50,11 +50,17 @@ pub fn passes_ratio_test(d0: f64, d1: f64) -> bool {
     d0 * d0 < d1 * d1 * NN_SQ_DIST_RATIO_THR
 }
 
-/// The thesis's outlier rejection (Appendix A, after the ratio test): take the centre of the
-/// bounding box of the matched frame points, anchor on the match nearest to it, and keep every
-/// match within [`CLUSTER_LINK_PX`] along both axes of a kept match. Appendix A makes one pass in
-/// match order; this repeats until nothing is added, so the result does not depend on order.
+/// The thesis's outlier rejection (Appendix A, after the ratio test): anchor on the match
+/// nearest to the centre of the matched frame points, and keep every match within
+/// [`CLUSTER_LINK_PX`] along both axes of a kept match. Appendix A makes one pass in match
+/// order; this repeats until nothing is added, so the result does not depend on order.
 /// Returns the kept indices, ascending.
+///
+/// The centre is the coordinate-wise median, not Appendix A's centre of the bounding box: a few
+/// matches far off pull the box's centre into empty space. On shelf seed 14072917602864530048
+/// four matches on the paddle's corner (in the goal image too) moved it off the box, the anchor
+/// was a stray match, 1 of 44 matches was kept and the grasp halted four times for want of
+/// features.
 pub fn cluster_inliers(frame_pts: &[[f64; 2]]) -> Vec<usize> {
     let finite: Vec<usize> = (0..frame_pts.len())
         .filter(|&i| frame_pts[i][0].is_finite() && frame_pts[i][1].is_finite())
@@ -62,15 +68,17 @@ pub fn cluster_inliers(frame_pts: &[[f64; 2]]) -> Vec<usize> {
     if finite.is_empty() {
         return Vec::new();
     }
-    let (mut umin, mut umax, mut vmin, mut vmax) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
-    for &i in &finite {
-        let [u, v] = frame_pts[i];
-        umin = umin.min(u);
-        umax = umax.max(u);
-        vmin = vmin.min(v);
-        vmax = vmax.max(v);
-    }
-    let centre = [0.5 * (umin + umax), 0.5 * (vmin + vmax)];
+    let median = |axis: usize| {
+        let mut v: Vec<f64> = finite.iter().map(|&i| frame_pts[i][axis]).collect();
+        v.sort_by(f64::total_cmp);
+        let n = v.len();
+        if n % 2 == 1 {
+            v[n / 2]
+        } else {
+            0.5 * (v[n / 2 - 1] + v[n / 2])
+        }
+    };
+    let centre = [median(0), median(1)];
     let d2 = |i: usize| {
         let du = frame_pts[i][0] - centre[0];
         let dv = frame_pts[i][1] - centre[1];
@@ -98,6 +106,25 @@ pub fn cluster_inliers(frame_pts: &[[f64; 2]]) -> Vec<usize> {
     (0..frame_pts.len()).filter(|&i| kept[i]).collect()
 }
 
+/// Keeps, of the matches `(goal px, frame px, descriptor distance)` that share a frame keypoint
+/// position, the nearest in descriptor space. SIFT gives a keypoint one descriptor per dominant
+/// orientation, all at one position, and several goal keypoints can match one frame keypoint:
+/// counted apart, four matches at one point of a cluttered frame passed for [`MIN_MATCHES`]
+/// (and one point carries no more geometry than once).
+fn one_match_per_frame_point(
+    mut found: Vec<([f64; 2], [f64; 2], f32)>,
+) -> (Vec<[f64; 2]>, Vec<[f64; 2]>) {
+    found.sort_by(|a, b| a.2.total_cmp(&b.2));
+    let (mut goal_w, mut frame_w): (Vec<[f64; 2]>, Vec<[f64; 2]>) = (Vec::new(), Vec::new());
+    for (g, f, _) in found {
+        if !frame_w.contains(&f) {
+            goal_w.push(g);
+            frame_w.push(f);
+        }
+    }
+    (goal_w, frame_w)
+}
+
 /// Matches an enrolled goal image in a frame. `search_region` (frame px) restricts the SIFT
 /// search to where the object was last seen. Returns [`VisionError::NoFeatures`] when fewer
 /// than [`MIN_MATCHES`] matches survive.
@@ -123,8 +150,7 @@ pub fn match_goal(
     let mut knn: Vector<Vector<DMatch>> = Vector::new();
     matcher.knn_train_match_def(&goal_mat, &frame_mat, &mut knn, 2)?;
 
-    let mut goal_w = Vec::new();
-    let mut frame_w = Vec::new();
+    let mut found = Vec::new();
     for pair in knn.iter() {
         if pair.len() < 2 {
             continue;
@@ -137,10 +163,10 @@ pub fn match_goal(
             continue;
         };
         if let (Some(g), Some(f)) = (goal.keypoints_work_px.get(q), frame_pts.get(t)) {
-            goal_w.push(*g);
-            frame_w.push(*f);
+            found.push((*g, *f, m0.distance));
         }
     }
+    let (goal_w, frame_w) = one_match_per_frame_point(found);
     let ratio_test_matches = goal_w.len();
     let kept = cluster_inliers(&frame_w);
     let cluster_matches = kept.len();

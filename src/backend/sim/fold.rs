@@ -1,8 +1,9 @@
 //! Folding the links that a fixed joint holds to their parent into that parent, in the physics
 //! copy of the URDF: the seat, the user, the arm's base and the locked casters ride the chassis
-//! as one rigid body. rapier rebuilds the multibody's mass matrix at every solver substep, at a
-//! cost that grows with its links; folding takes it from 23 links to 12 with the same
-//! collision shapes and the same total mass and inertia.
+//! as one rigid body. Every body and joint costs solver time at every substep; folding takes the
+//! robot from 23 links to 12 bodies with the same collision shapes and the same total mass and
+//! inertia. The arm's links, kinematic, hand their inertia to the chassis too
+//! (`fold_chain_inertia`).
 
 use std::collections::HashMap;
 
@@ -199,86 +200,6 @@ pub fn fold_chain_inertia(
     Ok(())
 }
 
-/// The mass the root keeps at its origin in [`split_root_mass`] (kg), and the radius of gyration
-/// of its inertia there (m).
-const ROOT_POINT_KG: f64 = 1.0;
-const ROOT_POINT_GYRATION_M: f64 = 0.1;
-
-/// Moves all but [`ROOT_POINT_KG`] of `root`'s inertia into a new link, `carrier`, fixed at the
-/// root's origin; the root keeps that small mass centred on its origin. The total mass, centre
-/// of mass and inertia do not change.
-///
-/// rapier 0.36's multibody mishandles a free root whose centre of mass is off its origin: with
-/// the chassis's 6.6 cm ahead of the axle, turning 90 deg in place moved the axle midpoint
-/// 10 cm (the chair turned about its centre of mass, as if the tyres had no side grip), and
-/// settling onto the casters turned it 1.4 mrad. Mass on a fixed child link is handled right:
-/// the same turn moves the midpoint 0.6 cm and the settling turns it 0.05 mrad.
-/// Fails with `root` when there is no such link.
-pub fn split_root_mass(urdf: &mut Robot, root: &str, carrier: &str) -> Result<(), String> {
-    let link = urdf
-        .links
-        .iter_mut()
-        .find(|l| l.name == root)
-        .ok_or_else(|| root.to_string())?;
-    let total = link.inertial.clone();
-    let m = total.mass.value;
-    if m <= ROOT_POINT_KG {
-        return Ok(());
-    }
-    let frame = iso(&total.origin);
-    let c = frame.translation.vector;
-    let r = frame.rotation.to_rotation_matrix();
-    let i_c = r.matrix() * inertia_matrix(&total.inertia) * r.matrix().transpose();
-    // Inertia of a point mass `mass` at `d` from the axis point: mass (|d|^2 E - d d^T).
-    let shift = |mass: f64, d: Vector3<f64>| {
-        mass * (Matrix3::identity() * d.norm_squared() - d * d.transpose())
-    };
-    let i_point = Matrix3::identity() * (ROOT_POINT_KG * ROOT_POINT_GYRATION_M.powi(2));
-    let m1 = m - ROOT_POINT_KG;
-    let c1 = c * (m / m1);
-    let i1 = i_c - shift(m1, c1 - c) - i_point - shift(ROOT_POINT_KG, -c);
-    let inertial = |mass: f64, at: Vector3<f64>, i: Matrix3<f64>| Inertial {
-        origin: Pose {
-            xyz: Vec3(at.into()),
-            rpy: Vec3([0.0; 3]),
-        },
-        mass: rapier3d_urdf::urdf_rs::Mass { value: mass },
-        inertia: Inertia {
-            ixx: i[(0, 0)],
-            ixy: i[(0, 1)],
-            ixz: i[(0, 2)],
-            iyy: i[(1, 1)],
-            iyz: i[(1, 2)],
-            izz: i[(2, 2)],
-        },
-    };
-    link.inertial = inertial(ROOT_POINT_KG, Vector3::zeros(), i_point);
-    urdf.links.push(rapier3d_urdf::urdf_rs::Link {
-        name: carrier.to_string(),
-        inertial: inertial(m1, c1, i1),
-        visual: Vec::new(),
-        collision: Vec::new(),
-    });
-    urdf.joints.push(rapier3d_urdf::urdf_rs::Joint {
-        name: format!("{carrier}_joint"),
-        joint_type: JointType::Fixed,
-        origin: Pose::default(),
-        parent: rapier3d_urdf::urdf_rs::LinkName {
-            link: root.to_string(),
-        },
-        child: rapier3d_urdf::urdf_rs::LinkName {
-            link: carrier.to_string(),
-        },
-        axis: Default::default(),
-        limit: Default::default(),
-        calibration: None,
-        dynamics: None,
-        mimic: None,
-        safety_controller: None,
-    });
-    Ok(())
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -332,50 +253,6 @@ mod tests {
         let mount = folding.folded["arm_base_link"].offset;
         assert!(
             (mount.translation.vector - model.arm_base_in_chair.translation.vector).norm() < 1e-9
-        );
-    }
-
-    #[test]
-    fn splitting_the_root_keeps_the_total_mass_centre_of_mass_and_inertia() {
-        let model = RobotModel::load_default().expect("bundled model");
-        let mut urdf = model.urdf.clone();
-        fold_fixed_links(&mut urdf);
-        let before = urdf
-            .links
-            .iter()
-            .find(|l| l.name == "base_link")
-            .unwrap()
-            .inertial
-            .clone();
-        split_root_mass(&mut urdf, "base_link", "base_mass").expect("base_link exists");
-        let root = urdf.links.iter().find(|l| l.name == "base_link").unwrap();
-        let carrier = urdf.links.iter().find(|l| l.name == "base_mass").unwrap();
-        assert_eq!(root.inertial.mass.value, ROOT_POINT_KG);
-        assert_eq!(Vector3::from(root.inertial.origin.xyz.0), Vector3::zeros());
-        let joint = urdf
-            .joints
-            .iter()
-            .find(|j| j.child.link == "base_mass")
-            .unwrap();
-        assert_eq!(joint.parent.link, "base_link");
-        assert_eq!(joint.joint_type, JointType::Fixed);
-        let after = merged_inertial(&root.inertial, &carrier.inertial, &Isometry3::identity());
-        assert!((after.mass.value - before.mass.value).abs() < 1e-9);
-        let com = |i: &Inertial| iso(&i.origin).translation.vector;
-        assert!((com(&after) - com(&before)).norm() < 1e-12);
-        let world = |i: &Inertial| {
-            let r = iso(&i.origin).rotation.to_rotation_matrix();
-            r.matrix() * inertia_matrix(&i.inertia) * r.matrix().transpose()
-        };
-        assert!(
-            (world(&after) - world(&before)).norm() < 1e-9,
-            "{} vs {}",
-            world(&after),
-            world(&before)
-        );
-        assert_eq!(
-            split_root_mass(&mut urdf, "no_link", "x"),
-            Err("no_link".to_string())
         );
     }
 }

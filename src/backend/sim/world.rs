@@ -1,8 +1,9 @@
-//! `SimWorld`: the WMRA on the floor of a scenario in rapier: the chair a multibody on its drive
-//! wheels, the arm kinematic links servoed to the commanded joint rates (`KinematicArm`), the
-//! force-limited paddles on prismatic joints, and the infrared sensors.
+//! `SimWorld`: the WMRA on the floor of a scenario in rapier: the chair a rigid body on its two
+//! drive wheels' revolute joints, the arm kinematic links servoed to the commanded joint rates
+//! (`KinematicArm`), the force-limited paddles on prismatic joints, and the infrared sensors.
 
 use std::collections::HashMap;
+use std::f64::consts::PI;
 
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use rand::SeedableRng;
@@ -12,7 +13,7 @@ use rapier3d_urdf::{UrdfLoaderOptions, UrdfRobot};
 
 use super::chair_drive::{ChairDrive, ChairDriveLimits};
 use super::convert::{from_pose, to_pose, to_vec};
-use super::fold::{fold_chain_inertia, fold_fixed_links, split_root_mass};
+use super::fold::{fold_chain_inertia, fold_fixed_links};
 use super::ir::SimulatedIr;
 use super::kinematic_arm::{ArmJoint, KinematicArm};
 use super::scene::{ObjectShape, Scenario};
@@ -98,8 +99,12 @@ pub struct SimWorld {
     steps: u64,
     /// The arm: kinematic links posed from the chassis and the integrated joint rates.
     arm: KinematicArm,
-    /// The drive wheels' joints in the chassis multibody, left then right.
-    wheels: [MultibodyJointHandle; 2],
+    /// The drive wheels' joints on the chassis, left then right.
+    wheels: [ImpulseJointHandle; 2],
+    /// Drive-wheel angles since the start, left then right (rad).
+    wheel_angle_rad: [f64; 2],
+    /// The wheels' angles at the last step, within (-pi, pi] (rad).
+    wheel_wrapped_rad: [f64; 2],
     /// The paddles' prismatic joints on the last arm link, left then right.
     paddles: [ImpulseJointHandle; 2],
     paddle_drive: PaddleDrive,
@@ -148,7 +153,7 @@ fn wheel_contacts(model: &RobotModel, link: &str) -> Option<f64> {
 /// chassis. The casters clear the floor when the chair is level and touch it only when the
 /// chair rocks, so their swivel dynamics do not change the chair's path (measured with
 /// `wmra sim`: 1 mm and 3 mrad over 4 s of driving and turning), while their 8 joints were a
-/// third of the multibody's degrees of freedom and 40 % of the physics step's cost.
+/// third of the robot's degrees of freedom and 40 % of the physics step's cost.
 fn lock_casters(urdf: &mut rapier3d_urdf::urdf_rs::Robot) {
     for joint in &mut urdf.joints {
         if joint.name.starts_with("caster_") {
@@ -165,15 +170,17 @@ struct InsertedRobot {
     arm: HashMap<String, ArmJoint>,
     /// The paddles' joints by name: impulse joints from the last arm link.
     paddles: HashMap<String, ImpulseJointHandle>,
-    /// Every other joint (the drive wheels, the chassis's mass carrier) by name, in one
-    /// multibody rooted at the chassis.
-    multibody: HashMap<String, MultibodyJointHandle>,
+    /// Every other joint (the drive wheels) by name: impulse joints on the chassis.
+    wheels: HashMap<String, ImpulseJointHandle>,
 }
 
 /// Inserts `robot`, loaded from `urdf`, into `physics`: the links that the joints named in
-/// `arm` move become kinematic bodies posed by a `KinematicArm`, the joints named in
-/// `paddles` impulse joints, and the rest one multibody (the chassis, its mass carrier and the
-/// drive wheels) without self-contacts.
+/// `arm` move become kinematic bodies posed by a `KinematicArm`; every other joint (the paddles'
+/// and the drive wheels') becomes an impulse joint. No multibody: rapier 0.36's multibody
+/// mishandles a free root whose centre of mass is off its origin (the chassis's is 6.6 cm ahead
+/// of the axle): turning 90 deg in place moved the axle midpoint 10 cm, the chair turning about
+/// its centre of mass as if the tyres had no side grip; and its mass matrix, rebuilt at every
+/// solver substep, cost a third of the physics step.
 fn insert_robot(
     physics: &mut PhysicsWorld,
     robot: UrdfRobot,
@@ -211,7 +218,7 @@ fn insert_robot(
         links,
         arm: HashMap::new(),
         paddles: HashMap::new(),
-        multibody: HashMap::new(),
+        wheels: HashMap::new(),
     };
     for j in robot.joints {
         let name = joint_name(&j);
@@ -227,14 +234,9 @@ fn insert_robot(
         } else if paddles.contains(&name.as_str()) {
             let handle = physics.impulse_joints.insert(parent, child, j.joint, true);
             inserted.paddles.insert(name, handle);
-        } else if let Some(handle) = physics
-            .multibody_joints
-            .insert(parent, child, j.joint, true)
-        {
-            if let Some((mb, _)) = physics.multibody_joints.get_mut(handle) {
-                mb.set_self_contacts_enabled(false);
-            }
-            inserted.multibody.insert(name, handle);
+        } else {
+            let handle = physics.impulse_joints.insert(parent, child, j.joint, true);
+            inserted.wheels.insert(name, handle);
         }
     }
     inserted
@@ -355,7 +357,7 @@ impl SimWorld {
             objects.push((o.id.clone(), body));
         }
 
-        // The robot: one multibody from the URDF, its root free on the floor.
+        // The robot from the URDF, its chassis free on the floor.
         let start = &scenario.start;
         let start_pose = Isometry3::from_parts(
             Translation3::new(start.x_m, start.y_m, model.chair.wheel_radius_m + 0.002),
@@ -389,9 +391,6 @@ impl SimWorld {
                 model.root_link
             ))
         })?;
-        let carrier = format!("{}_mass", model.root_link);
-        split_root_mass(&mut urdf, &model.root_link, &carrier)
-            .map_err(|root| device(format!("root link {root} not found in the physics model")))?;
         let robot = UrdfRobot::from_robot(&urdf, options, std::path::Path::new("."));
         let arm_names: Vec<&str> = model.arm.joints.iter().map(|j| j.name.as_str()).collect();
         let paddle_names = [
@@ -473,14 +472,8 @@ impl SimWorld {
                 ))
             })?;
         let wheels = [
-            joint(
-                &inserted.multibody,
-                &model.joints[model.wheel_joints[0]].name,
-            )?,
-            joint(
-                &inserted.multibody,
-                &model.joints[model.wheel_joints[1]].name,
-            )?,
+            joint(&inserted.wheels, &model.joints[model.wheel_joints[0]].name)?,
+            joint(&inserted.wheels, &model.joints[model.wheel_joints[1]].name)?,
         ];
         let paddles = [
             joint(&inserted.paddles, paddle_names[0])?,
@@ -513,6 +506,8 @@ impl SimWorld {
             steps: 0,
             arm,
             wheels,
+            wheel_angle_rad: [0.0; 2],
+            wheel_wrapped_rad: [0.0; 2],
             paddles,
             paddle_drive: PaddleDrive::Stopped,
             paddle_hold: [0.0; 2],
@@ -535,6 +530,7 @@ impl SimWorld {
         ];
         world.paddle_hold = open;
         world.set_start_pose(open);
+        world.wheel_wrapped_rad = [world.wheel_wrapped(0), world.wheel_wrapped(1)];
         world.configure_motors([0.0; 2]);
         Ok(world)
     }
@@ -595,19 +591,36 @@ impl SimWorld {
         }
     }
 
-    /// Wheel `k`'s joint in the chassis multibody.
+    /// Wheel `k`'s joint.
     fn wheel_joint(&mut self, k: usize) -> Option<&mut GenericJoint> {
-        let (mb, link_id) = self.physics.multibody_joints.get_mut(self.wheels[k])?;
-        mb.link_mut(link_id).map(|link| &mut link.joint.data)
+        self.physics
+            .impulse_joints
+            .get_mut(self.wheels[k], false)
+            .map(|j| &mut j.data)
     }
 
-    /// Wheel `k`'s angle (rad).
-    fn wheel_angle(&self, k: usize) -> f64 {
-        self.physics
-            .multibody_joints
-            .get(self.wheels[k])
-            .and_then(|(mb, link_id)| mb.link(link_id))
-            .map_or(f64::NAN, |link| f64::from(link.joint().coords()[3]))
+    /// Adds each wheel's turn in the last step to its angle (a step turns a wheel far less
+    /// than half a revolution).
+    fn track_wheel_angles(&mut self) {
+        for k in 0..2 {
+            let now = self.wheel_wrapped(k);
+            let turn = now - self.wheel_wrapped_rad[k];
+            let turn = (turn + PI).rem_euclid(2.0 * PI) - PI;
+            self.wheel_angle_rad[k] += turn;
+            self.wheel_wrapped_rad[k] = now;
+        }
+    }
+
+    /// Wheel `k`'s angle about its axle in (-pi, pi] (rad), from the poses.
+    fn wheel_wrapped(&self, k: usize) -> f64 {
+        let Some(j) = self.physics.impulse_joints.get(self.wheels[k]) else {
+            return f64::NAN;
+        };
+        let on = self.body_pose(j.body1()) * from_pose(&j.data.local_frame1);
+        let wheel = self.body_pose(j.body2()) * from_pose(&j.data.local_frame2);
+        let r = (on.inverse() * wheel).rotation;
+        let y = r * Vector3::y();
+        y.z.atan2(y.y)
     }
 
     /// Paddle `k`'s position along its joint axis (m, 0 closed at the centre line).
@@ -632,7 +645,7 @@ impl SimWorld {
 
     /// Drive-wheel angles, left then right (rad).
     pub fn wheel_angles(&self) -> [f64; 2] {
-        [self.wheel_angle(0), self.wheel_angle(1)]
+        self.wheel_angle_rad
     }
 
     /// Opening between the paddles (m).
@@ -700,8 +713,9 @@ impl SimWorld {
     }
 
     /// Overlaps of the arm and gripper with the user's body volumes, as (robot link, user
-    /// link), sorted. The multibody's self-contacts are off, so the narrow phase never reports
-    /// these; they are found by shape intersection tests of the current poses.
+    /// link), sorted. The robot's colliders share a collision group that does not collide with
+    /// itself, so the narrow phase never reports these; they are found by shape intersection
+    /// tests of the current poses.
     pub fn arm_user_contacts(&self) -> Vec<(String, String)> {
         let moving = |l: &str| l.starts_with("arm_link_") || l.starts_with("gripper_");
         let user: Vec<_> = self
@@ -786,6 +800,7 @@ impl SimWorld {
             let wheel_rates = self.drive.step(PHYSICS_DT_S, &self.chair);
             self.configure_motors(wheel_rates);
             self.physics.step();
+            self.track_wheel_angles();
             self.steps += 1;
             self.sample_ir();
         }
