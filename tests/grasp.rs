@@ -14,6 +14,14 @@ use wmra::model::RobotModel;
 use wmra::trial::grasp_plan::grasp_plan;
 use wmra::vision::GoalImage;
 
+/// Holds the robot still for `ticks` control periods (the chair settles in 10).
+fn stand_still(b: &mut SimBackend, ticks: usize) {
+    for _ in 0..ticks {
+        b.write(&Command::stop()).unwrap();
+        b.read().unwrap();
+    }
+}
+
 /// A 7 x 7 x 12 cm box on a pedestal, placed so that the robot's pose once it has settled at
 /// the start is its grasp pose displaced by `offset` (m, world) and turned by `yaw` (rad).
 fn scene(m: &RobotModel, offset: Vector3<f64>, yaw: f64) -> Scenario {
@@ -21,10 +29,7 @@ fn scene(m: &RobotModel, offset: Vector3<f64>, yaw: f64) -> Scenario {
     let mut b = SimBackend::new(m.clone(), &probe).unwrap();
     // The chair settles onto its front casters in the first half second, lowering the tool
     // 1.6 cm: a box placed from the unsettled pose is struck by the settling gripper.
-    for _ in 0..10 {
-        b.write(&Command::stop()).unwrap();
-        b.read().unwrap();
-    }
+    stand_still(&mut b, 10);
     let tool = b.world().frame_pose(m, "tool").unwrap();
     let approach = tool.rotation * Vector3::z();
     // Grasp geometry: the near face sits 0.083 m behind the tool point.
@@ -103,10 +108,7 @@ fn ibvs_from_a_perturbed_pose_converges_closes_and_lifts() {
         approach: ApproachParams::default(),
     };
     let mut task = TaskMachine::new(&m, config).unwrap();
-    for _ in 0..9 {
-        b.write(&Command::stop()).unwrap();
-        b.read().unwrap();
-    }
+    stand_still(&mut b, 9);
     b.write(&Command::stop()).unwrap();
     task.begin_grasp(b.read().unwrap().t_s);
     // (stage, error) of every matched frame, with the stage it was servoed in: the standoff

@@ -611,26 +611,27 @@ impl SimWorld {
         }
     }
 
+    /// An impulse joint's second frame in its first, from the bodies' poses (m, rad): the
+    /// joint's coordinates are its rotation and translation about and along their x axis.
+    fn joint_offset(&self, handle: ImpulseJointHandle) -> Option<Isometry3<f64>> {
+        let j = self.physics.impulse_joints.get(handle)?;
+        let first = self.body_pose(j.body1()) * from_pose(&j.data.local_frame1);
+        let second = self.body_pose(j.body2()) * from_pose(&j.data.local_frame2);
+        Some(first.inverse() * second)
+    }
+
     /// Wheel `k`'s angle about its axle in (-pi, pi] (rad), from the poses.
     fn wheel_wrapped(&self, k: usize) -> f64 {
-        let Some(j) = self.physics.impulse_joints.get(self.wheels[k]) else {
-            return f64::NAN;
-        };
-        let on = self.body_pose(j.body1()) * from_pose(&j.data.local_frame1);
-        let wheel = self.body_pose(j.body2()) * from_pose(&j.data.local_frame2);
-        let r = (on.inverse() * wheel).rotation;
-        let y = r * Vector3::y();
-        y.z.atan2(y.y)
+        self.joint_offset(self.wheels[k]).map_or(f64::NAN, |o| {
+            let y = o.rotation * Vector3::y();
+            y.z.atan2(y.y)
+        })
     }
 
     /// Paddle `k`'s position along its joint axis (m, 0 closed at the centre line).
     fn paddle_position(&self, k: usize) -> f64 {
-        let Some(j) = self.physics.impulse_joints.get(self.paddles[k]) else {
-            return f64::NAN;
-        };
-        let on = self.body_pose(j.body1()) * from_pose(&j.data.local_frame1);
-        let paddle = self.body_pose(j.body2()) * from_pose(&j.data.local_frame2);
-        (on.inverse() * paddle).translation.x
+        self.joint_offset(self.paddles[k])
+            .map_or(f64::NAN, |o| o.translation.x)
     }
 
     /// Simulated time (s).
