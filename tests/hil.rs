@@ -250,6 +250,17 @@ fn an_offset_beyond_one_volt_in_the_calibration_is_refused() {
 }
 
 #[test]
+fn a_camera_source_that_is_neither_a_device_nor_an_http_stream_is_refused() {
+    let m = model();
+    let text = std::fs::read_to_string(hil_path())
+        .unwrap()
+        .replace("http://127.0.0.1:8081/stream.mjpg", "rtsp://cam/live");
+    let err = HwConfig::parse(Path::new("hw.toml"), &text, &m).unwrap_err();
+    assert!(err.to_string().contains("camera.source"), "{err}");
+    assert!(err.to_string().contains("rtsp://cam/live"), "{err}");
+}
+
+#[test]
 fn a_controller_that_stops_writing_is_stopped_by_the_watchdog() {
     use wmra::backend::hw::HardwareBackend;
     use wmra::backend::sim::scene::Scenario;

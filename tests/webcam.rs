@@ -1,12 +1,14 @@
 //! The webcam client against the MJPEG camera emulator on loopback.
 
+use std::io::{Read, Write};
+use std::net::TcpListener;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
 
 use wmra::backend::hw::webcam::{Webcam, WebcamError, WebcamSettings};
 use wmra::backend::CameraFrame;
-use wmra::emulate::camera::MjpegCamera;
+use wmra::emulate::camera::{encode_jpeg, MjpegCamera};
 
 fn frame(w: u32, h: u32, rgb: [u8; 3]) -> CameraFrame {
     CameraFrame {
@@ -112,4 +114,86 @@ fn missing_stream_is_an_open_error_naming_the_url() {
         .expect("error");
     assert!(matches!(err, WebcamError::Open { .. }));
     assert!(err.to_string().contains(&url), "{err}");
+}
+
+/// A one-connection HTTP server that answers any request with `response` and then holds the
+/// socket open for `hold` (or closes it at once when `hold` is zero).
+fn canned_server(response: Vec<u8>, hold: Duration) -> String {
+    let listener = TcpListener::bind("127.0.0.1:0").unwrap();
+    let url = format!("http://{}/video", listener.local_addr().unwrap());
+    std::thread::spawn(move || {
+        let (mut s, _) = listener.accept().unwrap();
+        let mut head = Vec::new();
+        let mut buf = [0u8; 512];
+        while !head.windows(4).any(|w| w == b"\r\n\r\n") {
+            let n = s.read(&mut buf).unwrap();
+            head.extend_from_slice(&buf[..n]);
+        }
+        assert!(head.starts_with(b"GET /video HTTP/1.0\r\n"), "{head:?}");
+        s.write_all(&response).unwrap();
+        std::thread::sleep(hold);
+    });
+    url
+}
+
+const MULTIPART_HEAD: &[u8] =
+    b"HTTP/1.1 200 OK\r\nContent-Type: multipart/x-mixed-replace;boundary=--cam\r\n\r\n";
+
+#[test]
+fn a_foreign_stream_without_part_lengths_is_read() {
+    // mjpg-streamer style: the head, then parts delimited by the boundary alone, all arriving
+    // in the same segment as the response head.
+    let mut response = MULTIPART_HEAD.to_vec();
+    for rgb in [[10u8, 20, 230], [240, 240, 20]] {
+        response.extend_from_slice(b"--cam\r\nContent-Type: image/jpeg\r\n\r\n");
+        response.extend_from_slice(&encode_jpeg(&frame(32, 24, rgb)).unwrap());
+        response.extend_from_slice(b"\r\n");
+    }
+    response.extend_from_slice(b"--cam\r\n");
+    let url = canned_server(response, Duration::from_secs(2));
+    let mut cam = Webcam::open(settings(url, 32, 24)).expect("open");
+    let f = next_frame(&mut cam);
+    // Only the newest frame is kept: usually the yellow one, the blue one if taken in between.
+    let px = [f.rgb[0] as i32, f.rgb[1] as i32, f.rgb[2] as i32];
+    let near = |want: [i32; 3]| px.iter().zip(want).all(|(g, w)| (g - w).abs() < 10);
+    assert!(near([10, 20, 230]) || near([240, 240, 20]), "{px:?}");
+    assert_eq!(cam.format().0, 32);
+}
+
+#[test]
+fn a_closed_stream_is_reported_as_lost() {
+    let url = canned_server(MULTIPART_HEAD.to_vec(), Duration::ZERO);
+    let mut cam = Webcam::open(settings(url.clone(), 32, 24)).expect("open");
+    let err = (0..400)
+        .find_map(|_| {
+            std::thread::sleep(Duration::from_millis(5));
+            cam.take(1.0).err()
+        })
+        .expect("an error within 2 s");
+    assert!(matches!(err, WebcamError::Lost { .. }), "{err}");
+    assert!(err.to_string().contains(&url), "{err}");
+}
+
+#[test]
+fn a_corrupt_frame_is_a_format_error() {
+    let mut response = MULTIPART_HEAD.to_vec();
+    response.extend_from_slice(b"--cam\r\nContent-Length: 4\r\n\r\nnope\r\n--cam\r\n");
+    let url = canned_server(response, Duration::from_secs(2));
+    let cam = Webcam::open(settings(url, 32, 24)).expect("open");
+    let err = cam
+        .wait_first_frame(Duration::from_secs(2))
+        .expect_err("corrupt");
+    assert!(matches!(err, WebcamError::Format { .. }), "{err}");
+    assert!(err.to_string().contains("JPEG"), "{err}");
+}
+
+#[test]
+fn a_server_that_is_not_a_stream_is_an_open_error() {
+    let url = canned_server(
+        b"HTTP/1.1 404 Not Found\r\nContent-Type: text/html\r\n\r\n".to_vec(),
+        Duration::from_secs(1),
+    );
+    let err = Webcam::open(settings(url, 32, 24)).err().expect("error");
+    assert!(matches!(err, WebcamError::Open { .. }), "{err}");
+    assert!(err.to_string().contains("404"), "{err}");
 }

@@ -8,17 +8,12 @@ use std::sync::{Arc, Condvar, Mutex};
 use std::thread::JoinHandle;
 use std::time::Duration;
 
-use opencv::core::Vector;
-use opencv::imgcodecs;
-use opencv::imgproc;
-use opencv::prelude::*;
-
 use crate::backend::CameraFrame;
 
 /// The multipart boundary of the stream.
 const BOUNDARY: &str = "wmraframe";
 /// JPEG quality of the served frames (0-100): a webcam's MJPEG mode is lossy too.
-const JPEG_QUALITY: i32 = 90;
+const JPEG_QUALITY: u8 = 90;
 
 /// The newest encoded frame and its sequence number.
 #[derive(Default)]
@@ -44,13 +39,16 @@ pub struct MjpegCamera {
 
 /// Encodes an RGB frame as JPEG.
 pub fn encode_jpeg(frame: &CameraFrame) -> Result<Vec<u8>, String> {
-    let rgb = crate::vision::image::frame_to_mat(frame).map_err(|e| e.to_string())?;
-    let mut bgr = Mat::default();
-    imgproc::cvt_color_def(&rgb, &mut bgr, imgproc::COLOR_RGB2BGR).map_err(|e| e.message)?;
-    let mut buf = Vector::<u8>::new();
-    let params = Vector::<i32>::from_slice(&[imgcodecs::IMWRITE_JPEG_QUALITY, JPEG_QUALITY]);
-    imgcodecs::imencode(".jpg", &bgr, &mut buf, &params).map_err(|e| e.message)?;
-    Ok(buf.to_vec())
+    let mut jpeg = Vec::new();
+    image::codecs::jpeg::JpegEncoder::new_with_quality(&mut jpeg, JPEG_QUALITY)
+        .encode(
+            &frame.rgb,
+            frame.width_px,
+            frame.height_px,
+            image::ExtendedColorType::Rgb8,
+        )
+        .map_err(|e| format!("{}x{} frame: {e}", frame.width_px, frame.height_px))?;
+    Ok(jpeg)
 }
 
 impl MjpegCamera {

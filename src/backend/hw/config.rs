@@ -120,7 +120,8 @@ pub struct GalilSection {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct CameraSection {
-    /// A V4L2 device (`/dev/video0`) or a stream URL (`http://host:port/stream.mjpg`).
+    /// A V4L2 device (`/dev/video0`) or an MJPEG-over-HTTP stream URL
+    /// (`http://host:port/stream.mjpg`).
     pub source: String,
     /// Width the controller receives (px; the thesis processed 320x240).
     pub width_px: u32,
@@ -374,8 +375,14 @@ impl HwConfig {
             ));
         }
         let cam = &self.camera;
-        if cam.source.trim().is_empty() {
-            return Err(c.fail("camera.source", "empty"));
+        if !(cam.source.starts_with("/dev/") || cam.source.starts_with("http://")) {
+            return Err(c.fail(
+                "camera.source",
+                format!(
+                    "{:?} is neither a V4L2 device (/dev/...) nor an http:// MJPEG stream",
+                    cam.source
+                ),
+            ));
         }
         if cam.width_px == 0 || cam.height_px == 0 || cam.width_px > 4096 || cam.height_px > 4096 {
             return Err(c.fail(

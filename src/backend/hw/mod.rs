@@ -2,14 +2,18 @@
 //!
 //! A LabJack T7/T4 over Modbus TCP emulates the wheelchair joystick and reads the IR sensors and
 //! wheel encoders; the arm's Galil motion controller is driven over its ASCII TCP protocol; the
-//! eye-in-hand webcam is read through OpenCV. Pin plan and device facts: wmra-facts.md.
+//! eye-in-hand webcam is read over V4L2 or as an MJPEG stream. Pin plan and device facts:
+//! wmra-facts.md.
 
 mod backend;
 pub mod config;
 pub mod failsafe;
 pub mod galil;
 pub mod labjack;
+mod mjpeg_client;
+mod pixel_format;
 pub mod t7_map;
+mod v4l2_camera;
 pub mod webcam;
 
 pub use backend::{HardwareBackend, LoopTiming};

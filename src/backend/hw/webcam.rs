@@ -1,17 +1,19 @@
-//! The eye-in-hand webcam through OpenCV's `VideoCapture`: a V4L2 device (`/dev/video0`) or a
-//! stream URL (MJPEG over HTTP, as IP cameras and `wmra emulate` serve). A capture thread keeps
-//! only the newest frame, so a slow controller never reads stale images from a queue.
+//! The eye-in-hand webcam: a V4L2 device (`/dev/video0`, through [`V4l2Camera`]) or a stream
+//! URL (MJPEG over HTTP, as IP cameras and `wmra emulate` serve, through [`MjpegClient`]). A
+//! capture thread keeps only the newest frame, so a slow controller never reads stale images from
+//! a queue.
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
-use opencv::core::{Mat, Size, Vector};
+use opencv::core::{Mat, Size};
 use opencv::imgproc;
-use opencv::prelude::*;
-use opencv::videoio::{self, VideoCapture};
 
+use super::mjpeg_client::MjpegClient;
+use super::pixel_format::decode_jpeg;
+use super::v4l2_camera::V4l2Camera;
 use crate::backend::CameraFrame;
 
 /// Why the webcam failed.
@@ -22,7 +24,7 @@ pub enum WebcamError {
     Open {
         /// The device path or URL.
         source_name: String,
-        /// What OpenCV said.
+        /// What the device or server said.
         detail: String,
     },
     /// No frame arrived for longer than the stall timeout.
@@ -34,6 +36,14 @@ pub enum WebcamError {
         silent_s: f64,
         /// The configured stall timeout (s).
         timeout_s: f64,
+    },
+    /// The device or stream failed or closed.
+    #[error("camera {source_name}: lost ({detail})")]
+    Lost {
+        /// The device path or URL.
+        source_name: String,
+        /// What failed.
+        detail: String,
     },
     /// A frame arrived in a format that cannot be used.
     #[error("camera {source_name}: {detail}")]
@@ -60,15 +70,23 @@ pub struct WebcamSettings {
     pub open_timeout_s: f64,
 }
 
+/// A frame as the camera delivered it.
+struct NativeFrame {
+    width_px: u32,
+    height_px: u32,
+    /// RGB bytes, row-major from the top-left.
+    rgb: Vec<u8>,
+}
+
 /// What the capture thread shares with the backend.
 #[derive(Default)]
 struct Latest {
     /// The newest frame, not yet taken.
-    frame: Option<Mat>,
+    frame: Option<NativeFrame>,
     /// When the newest frame arrived.
     at: Option<Instant>,
     /// The capture thread's failure, if it stopped.
-    error: Option<String>,
+    error: Option<WebcamError>,
 }
 
 /// An open webcam with its capture thread.
@@ -78,56 +96,89 @@ pub struct Webcam {
     stop: Arc<AtomicBool>,
     thread: Option<JoinHandle<()>>,
     opened_at: Instant,
-    /// Native format as the device reported it: (width px, height px, fps, backend name).
-    format: (i32, i32, f64, String),
+    /// Frame rate the device reported (Hz; 0 when unknown, as for HTTP streams).
+    rate_hz: f64,
+    /// How the frames arrive: "v4l2 MJPG", "v4l2 YUYV" or "http mjpeg".
+    backend: String,
+    /// Native size of the newest frame (px), shared with the capture thread.
+    native_px: Arc<Mutex<(u32, u32)>>,
 }
 
-fn open_capture(settings: &WebcamSettings) -> Result<VideoCapture, WebcamError> {
+/// Where the frames come from.
+enum Source {
+    V4l2(V4l2Camera),
+    Http(MjpegClient),
+}
+
+impl Source {
+    /// The next frame; `Ok(None)` when none arrived within the read timeout. A V4L2 decode
+    /// failure counts as lost: the driver's buffer and its decoding are one step.
+    fn next(&mut self, source_name: &str) -> Result<Option<NativeFrame>, WebcamError> {
+        let lost = |detail| WebcamError::Lost {
+            source_name: source_name.to_string(),
+            detail,
+        };
+        let decoded = match self {
+            Source::V4l2(cam) => cam.next_rgb().map_err(lost)?,
+            Source::Http(client) => match client.next_jpeg().map_err(lost)? {
+                Some(jpeg) => Some(decode_jpeg(&jpeg).map_err(|detail| WebcamError::Format {
+                    source_name: source_name.to_string(),
+                    detail,
+                })?),
+                None => None,
+            },
+        };
+        Ok(decoded.map(|(width_px, height_px, rgb)| NativeFrame {
+            width_px,
+            height_px,
+            rgb,
+        }))
+    }
+}
+
+/// Opens the source with its native size (px), rate (Hz, 0 unknown) and backend name.
+fn open_source(
+    settings: &WebcamSettings,
+) -> Result<(Source, (u32, u32), f64, String), WebcamError> {
     let open_err = |detail: String| WebcamError::Open {
         source_name: settings.source.clone(),
         detail,
     };
-    let open_ms = (settings.open_timeout_s * 1000.0).round() as i32;
-    let read_ms = (settings.stall_timeout_s * 1000.0).round() as i32;
-    let params = Vector::<i32>::from_slice(&[
-        videoio::CAP_PROP_OPEN_TIMEOUT_MSEC,
-        open_ms,
-        videoio::CAP_PROP_READ_TIMEOUT_MSEC,
-        read_ms,
-    ]);
-    let api = if settings.source.starts_with("/dev/") {
-        videoio::CAP_V4L2
+    let read_timeout = Duration::from_secs_f64(settings.stall_timeout_s);
+    if settings.source.starts_with("/dev/") {
+        let cam = V4l2Camera::open(
+            &settings.source,
+            settings.width_px,
+            settings.height_px,
+            read_timeout,
+        )
+        .map_err(open_err)?;
+        let native = (cam.width_px, cam.height_px);
+        let (rate, backend) = (cam.rate_hz, format!("v4l2 {}", cam.fourcc()));
+        Ok((Source::V4l2(cam), native, rate, backend))
     } else {
-        videoio::CAP_FFMPEG
-    };
-    let cap = VideoCapture::from_file_with_params(&settings.source, api, &params)
-        .map_err(|e| open_err(e.message))?;
-    if !cap.is_opened().map_err(|e| open_err(e.message))? {
-        return Err(open_err("VideoCapture reports it is not opened".into()));
+        let open_timeout = Duration::from_secs_f64(settings.open_timeout_s);
+        let client =
+            MjpegClient::open(&settings.source, open_timeout, read_timeout).map_err(open_err)?;
+        Ok((Source::Http(client), (0, 0), 0.0, "http mjpeg".into()))
     }
-    Ok(cap)
 }
 
 impl Webcam {
     /// Opens the camera and starts capturing; fails within `open_timeout_s`.
     pub fn open(settings: WebcamSettings) -> Result<Webcam, WebcamError> {
-        let mut cap = open_capture(&settings)?;
-        let prop = |cap: &VideoCapture, p: i32| cap.get(p).unwrap_or(0.0);
-        let backend = cap.get_backend_name().unwrap_or_default();
-        let format = (
-            prop(&cap, videoio::CAP_PROP_FRAME_WIDTH) as i32,
-            prop(&cap, videoio::CAP_PROP_FRAME_HEIGHT) as i32,
-            prop(&cap, videoio::CAP_PROP_FPS),
-            backend,
-        );
+        let (mut source, native, rate_hz, backend) = open_source(&settings)?;
         let latest = Arc::new(Mutex::new(Latest::default()));
         let stop = Arc::new(AtomicBool::new(false));
+        let native_px = Arc::new(Mutex::new(native));
         let thread = {
-            let latest = latest.clone();
-            let stop = stop.clone();
+            let (latest, stop, native_px) = (latest.clone(), stop.clone(), native_px.clone());
             std::thread::Builder::new()
                 .name("webcam".into())
-                .spawn(move || capture_loop(&mut cap, &latest, &stop))
+                .spawn({
+                    let name = settings.source.clone();
+                    move || capture_loop(&mut source, &name, &latest, &stop, &native_px)
+                })
                 .map_err(|e| WebcamError::Open {
                     source_name: settings.source.clone(),
                     detail: format!("capture thread: {e}"),
@@ -139,14 +190,17 @@ impl Webcam {
             stop,
             thread: Some(thread),
             opened_at: Instant::now(),
-            format,
+            rate_hz,
+            backend,
+            native_px,
         })
     }
 
-    /// The native format: width (px), height (px), frame rate (Hz, 0 when unknown) and the
-    /// OpenCV backend serving it.
-    pub fn format(&self) -> (i32, i32, f64, &str) {
-        (self.format.0, self.format.1, self.format.2, &self.format.3)
+    /// The native format: width (px) and height (px) of the newest frame (0 before the first
+    /// frame of a stream), frame rate (Hz, 0 when unknown) and how the frames arrive.
+    pub fn format(&self) -> (u32, u32, f64, &str) {
+        let (w, h) = *self.native_px.lock().unwrap_or_else(|e| e.into_inner());
+        (w, h, self.rate_hz, &self.backend)
     }
 
     /// Waits up to `timeout` for the first frame (for `hw check` and start-up).
@@ -159,7 +213,7 @@ impl Webcam {
                     return Ok(());
                 }
                 if let Some(e) = &l.error {
-                    return Err(self.format_error(e.clone()));
+                    return Err(e.clone());
                 }
             }
             if start.elapsed() > timeout {
@@ -188,7 +242,7 @@ impl Webcam {
             (l.frame.take(), l.at, l.error.clone())
         };
         if let Some(e) = error {
-            return Err(self.format_error(e));
+            return Err(e);
         }
         let silent = at.map_or(self.opened_at.elapsed(), |a| a.elapsed());
         if frame.is_none() && silent.as_secs_f64() > self.settings.stall_timeout_s {
@@ -199,52 +253,52 @@ impl Webcam {
             });
         }
         frame
-            .map(|bgr| self.to_frame(&bgr, t_s))
+            .map(|native| self.to_frame(native, t_s))
             .transpose()
             .map_err(|e| self.format_error(e))
     }
 
-    fn to_frame(&self, bgr: &Mat, t_s: f64) -> Result<CameraFrame, String> {
-        if bgr.typ() != opencv::core::CV_8UC3 {
-            return Err(format!("frame type {} is not 8-bit BGR", bgr.typ()));
-        }
-        let size = Size::new(
-            self.settings.width_px as i32,
-            self.settings.height_px as i32,
-        );
-        let mut resized = Mat::default();
-        let source = if bgr.size().map_err(|e| e.message)? == size {
-            bgr
-        } else {
-            imgproc::resize(bgr, &mut resized, size, 0.0, 0.0, imgproc::INTER_AREA)
-                .map_err(|e| e.message)?;
-            &resized
+    fn to_frame(&self, native: NativeFrame, t_s: f64) -> Result<CameraFrame, String> {
+        let frame = CameraFrame {
+            t_s,
+            width_px: native.width_px,
+            height_px: native.height_px,
+            rgb: native.rgb,
         };
-        let mut rgb = Mat::default();
-        imgproc::cvt_color_def(source, &mut rgb, imgproc::COLOR_BGR2RGB).map_err(|e| e.message)?;
-        crate::vision::image::mat_to_frame(&rgb, t_s).map_err(|e| e.to_string())
+        let (w, h) = (self.settings.width_px, self.settings.height_px);
+        if (frame.width_px, frame.height_px) == (w, h) {
+            return Ok(frame);
+        }
+        let mat = crate::vision::image::frame_to_mat(&frame).map_err(|e| e.to_string())?;
+        let mut resized = Mat::default();
+        let size = Size::new(w as i32, h as i32);
+        imgproc::resize(&mat, &mut resized, size, 0.0, 0.0, imgproc::INTER_AREA)
+            .map_err(|e| e.message)?;
+        crate::vision::image::mat_to_frame(&resized, t_s).map_err(|e| e.to_string())
     }
 }
 
-fn capture_loop(cap: &mut VideoCapture, latest: &Mutex<Latest>, stop: &AtomicBool) {
+fn capture_loop(
+    source: &mut Source,
+    source_name: &str,
+    latest: &Mutex<Latest>,
+    stop: &AtomicBool,
+    native_px: &Mutex<(u32, u32)>,
+) {
     while !stop.load(Ordering::Relaxed) {
-        let mut frame = Mat::default();
-        match cap.read(&mut frame) {
-            Ok(true) if !frame.empty() => {
+        match source.next(source_name) {
+            Ok(Some(frame)) => {
+                *native_px.lock().unwrap_or_else(|e| e.into_inner()) =
+                    (frame.width_px, frame.height_px);
                 let mut l = latest.lock().unwrap_or_else(|e| e.into_inner());
                 l.frame = Some(frame);
                 l.at = Some(Instant::now());
             }
-            Ok(_) => {
-                // No frame within the read timeout (a stall) or end of stream: keep trying;
-                // `take` reports the stall once it exceeds the stall timeout.
-                std::thread::sleep(Duration::from_millis(10));
-                if cap.is_opened().ok() != Some(true) {
-                    break;
-                }
-            }
+            // Nothing within the read timeout (a stall): keep waiting; `take` reports the stall
+            // once it exceeds the stall timeout.
+            Ok(None) => {}
             Err(e) => {
-                latest.lock().unwrap_or_else(|e| e.into_inner()).error = Some(e.message);
+                latest.lock().unwrap_or_else(|e| e.into_inner()).error = Some(e);
                 break;
             }
         }
