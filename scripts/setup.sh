@@ -1,12 +1,13 @@
 #!/usr/bin/env bash
 # Installs the system packages wmra needs on Debian (idempotent, quiet).
 #   clang + libclang-dev: the opencv crate generates its bindings with clang.
+#   linux-libc-dev: linux/videodev2.h, which the v4l crate's bindings (bindgen) are made from.
 #   libopencv-dev + pkg-config: OpenCV itself (SIFT, CamShift) and its discovery.
 #   mesa-vulkan-drivers, libegl1, libegl-mesa0, libgl1-mesa-dri: CPU rendering for wgpu
 #   (lavapipe through Vulkan, llvmpipe through GL) on machines without a GPU.
 #   fonts-dejavu-core: the font of the trial plots (weights.png, velocities.png).
 set -euo pipefail
-PKGS=(clang libclang-dev libopencv-dev pkg-config mesa-vulkan-drivers libegl1 libegl-mesa0 libgl1-mesa-dri fonts-dejavu-core)
+PKGS=(clang libclang-dev linux-libc-dev libopencv-dev pkg-config mesa-vulkan-drivers libegl1 libegl-mesa0 libgl1-mesa-dri fonts-dejavu-core)
 missing=()
 for p in "${PKGS[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
