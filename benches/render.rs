@@ -1,8 +1,8 @@
 //! Camera cost: render + read-back of the eye-in-hand view at the scenario start, for each
 //! shipped scene at 640x480 and 320x240; of the goal view (the camera at the goal object's grasp
 //! pose, the close-up the grasp phase sees) at 320x240; and of one Bumblebee2 stereo pair (left +
-//! right) in the kitchen at 648x488 and 324x244. Prints frames (pairs) per second besides
-//! criterion's report.
+//! right) in the kitchen at 648x488 and 324x244. Prints frames (pairs) per second, with and
+//! without the depth image, besides criterion's report.
 
 use std::hint::black_box;
 use std::path::Path;
@@ -76,6 +76,21 @@ fn render(c: &mut Criterion) {
             })
             .chain([("goal view 320x240".to_string(), goal_view(&s, (320, 240)))]);
         for (label, v) in views {
+            let link = |l: &str| s.world.frame_pose(&s.model, l);
+            let object = |id: &str| s.world.object_pose(id);
+            let mut colour = || {
+                renderer
+                    .render_colour(&s.scene, &link, &object, &v, &s.scenario.lights)
+                    .expect("renders")
+            };
+            colour();
+            let n = 30;
+            let start = Instant::now();
+            for _ in 0..n {
+                black_box(colour());
+            }
+            let fps = f64::from(n) / start.elapsed().as_secs_f64();
+            println!("render {name} {label}: {fps:.1} FPS colour only (the cameras' path)");
             let mut frame = || {
                 render_world(&mut renderer, &s.scene, &s.world, &s.model, &s.scenario, &v)
                     .expect("renders")

@@ -1,6 +1,7 @@
 // The simulated camera: pinhole projection in the optical frame (z forward, x right, y down),
 // ambient + Lambert + Blinn-Phong lighting from up to 4 point lights, and the optical-frame
-// depth z (m) written to a second target. All lighting is computed in the optical frame.
+// depth z (m) written to a second target (fs_main) or not at all (fs_colour). All lighting is
+// computed in the optical frame.
 
 struct Frame {
     // Optical frame -> clip space (see src/backend/sim/render/camera.rs).
@@ -71,8 +72,8 @@ fn whole_pow(x: f32, e: u32) -> f32 {
     return low * high;
 }
 
-@fragment
-fn fs_main(in: VsOut) -> FsOut {
+// The lit colour of a fragment.
+fn shade(in: VsOut) -> vec4<f32> {
     let n = normalize(in.n_cam);
     let v = normalize(-in.p_cam);
     let albedo = draw.color.rgb * textureSample(albedo_tex, albedo_sampler, in.uv).rgb;
@@ -86,8 +87,20 @@ fn fs_main(in: VsOut) -> FsOut {
         let specular = select(0.0, whole_pow(max(dot(n, h), 0.0), shininess), diffuse > 0.0);
         lit = lit + frame.light_color[i].rgb * (albedo * diffuse + vec3<f32>(draw.params.z * specular));
     }
+    return vec4<f32>(clamp(lit, vec3<f32>(0.0), vec3<f32>(1.0)), 1.0);
+}
+
+// Colour and optical depth.
+@fragment
+fn fs_main(in: VsOut) -> FsOut {
     var out: FsOut;
-    out.color = vec4<f32>(clamp(lit, vec3<f32>(0.0), vec3<f32>(1.0)), 1.0);
+    out.color = shade(in);
     out.depth = vec4<f32>(in.p_cam.z, 0.0, 0.0, 0.0);
     return out;
+}
+
+// Colour only: what the simulated cameras deliver.
+@fragment
+fn fs_colour(in: VsOut) -> @location(0) vec4<f32> {
+    return shade(in);
 }

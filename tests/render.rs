@@ -351,6 +351,42 @@ fn the_same_scene_renders_the_same_bytes() {
 }
 
 #[test]
+fn colour_only_renders_the_same_colour_without_depth() {
+    let mut r = renderer();
+    let s = detailed_scene();
+    let view = CameraView {
+        pose_in_world: look([0.4, 0.0, 1.1], Vector3::new(1.0, 0.1, -0.3), -Vector3::z()),
+        intrinsics: intrinsics(320, 240, 260.0, 160.0, 120.0),
+        width_px: 320,
+        height_px: 240,
+    };
+    let scene = RenderScene::new(&r, &model(), &s, Path::new(".")).expect("scene builds");
+    let objects = |id: &str| s.objects.iter().find(|o| o.id == id).map(|o| o.pose());
+    let full = r
+        .render(&scene, &|_| None, &objects, &view, &s.lights)
+        .expect("renders");
+    let colour = r
+        .render_colour(&scene, &|_| None, &objects, &view, &s.lights)
+        .expect("renders");
+    // Colour-only after colour-and-depth at one size, and again after a depth render: the
+    // targets are shared, so a stale depth buffer must not leak in either way.
+    let again = r
+        .render(&scene, &|_| None, &objects, &view, &s.lights)
+        .expect("renders");
+    assert!(colour.depth_m.is_empty());
+    assert!(
+        colour.rgb == full.rgb,
+        "colour-only differs from the colour of a full render"
+    );
+    assert!(again.rgb == full.rgb && again.depth_m == full.depth_m);
+    let drawn = full.depth_m.iter().filter(|d| d.is_finite()).count();
+    assert!(
+        drawn > 320 * 240 / 2,
+        "the fixture fills the view: {drawn} px drawn"
+    );
+}
+
+#[test]
 fn bad_views_are_errors_not_panics() {
     let mut r = renderer();
     let s = scenario("");

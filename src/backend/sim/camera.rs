@@ -13,7 +13,7 @@ use rand_distr::{Distribution, Normal};
 
 use super::exposure::apply_exposure;
 use super::motion_blur::{shutter_fractions, LinearAverage, PoseSnapshot};
-use super::render::{render_world, CameraView, RenderScene, RenderedFrame, Renderer};
+use super::render::{CameraView, RenderScene, RenderedFrame, Renderer};
 use super::scene::{CameraEffects, Scenario};
 use super::world::SimWorld;
 use crate::backend::{BackendError, CameraFrame, StereoFrame};
@@ -416,7 +416,7 @@ impl SimCamera {
             .link(optic.link)
             .ok_or_else(|| camera_error(format!("{} has no pose", optic.link)))?;
         self.renderer
-            .render(
+            .render_colour(
                 &self.scene,
                 &|link| at.link(link),
                 &|id| at.object(id),
@@ -473,15 +473,16 @@ impl SimCamera {
         world: &SimWorld,
         view: &CameraView,
     ) -> Result<CameraFrame, BackendError> {
-        let out = render_world(
-            &mut self.renderer,
-            &self.scene,
-            world,
-            model,
-            &self.scenario,
-            view,
-        )
-        .map_err(camera_error)?;
+        let out = self
+            .renderer
+            .render_colour(
+                &self.scene,
+                &|link| world.frame_pose(model, link),
+                &|id| world.object_pose(id),
+                view,
+                &self.scenario.lights,
+            )
+            .map_err(camera_error)?;
         Ok(CameraFrame {
             t_s: world.time_s(),
             width_px: out.width_px,

@@ -1,4 +1,5 @@
-//! The GPU: adapter choice, device, the one render pipeline, texture uploads and drawing.
+//! The GPU: adapter choice, device, the render pipelines (colour and depth, or colour only),
+//! texture uploads and drawing.
 
 use std::future::Future;
 use std::pin::pin;
@@ -33,13 +34,16 @@ const FRAME_UNIFORM_BYTES: u64 = (16 + 4 * 4 + 4 * 4 + 4) * 4;
 /// Bytes of the per-draw uniform: model-view matrix, colour, parameters.
 pub(super) const DRAW_UNIFORM_BYTES: u64 = (16 + 4 + 4) * 4;
 
-/// The headless renderer: device, queue, pipeline, and the render targets of the last size.
+/// The headless renderer: device, queue, pipelines, and the render targets of the last size.
 pub struct Renderer {
     device: wgpu::Device,
     queue: wgpu::Queue,
     info: wgpu::AdapterInfo,
     draw_layout: wgpu::BindGroupLayout,
+    /// Writes the colour and the optical depth.
     pipeline: wgpu::RenderPipeline,
+    /// Writes the colour only (the same colour, bit for bit).
+    colour_pipeline: wgpu::RenderPipeline,
     sampler: wgpu::Sampler,
     frame_uniform: wgpu::Buffer,
     frame_bind: wgpu::BindGroup,
@@ -117,6 +121,7 @@ impl Renderer {
             info,
             draw_layout: built.draw_layout,
             pipeline: built.pipeline,
+            colour_pipeline: built.colour_pipeline,
             sampler,
             frame_uniform,
             frame_bind,
@@ -252,6 +257,32 @@ impl Renderer {
         view: &CameraView,
         lights: &[Light],
     ) -> Result<RenderedFrame, RenderError> {
+        let poses = (link_pose, object_pose);
+        self.draw(scene, poses, view, lights, Channels::ColourAndDepth)
+    }
+
+    /// As [`Renderer::render`], without the depth image (`depth_m` is empty): what a camera
+    /// delivers, a tenth cheaper on a CPU renderer. The colour is the same, bit for bit.
+    pub fn render_colour(
+        &mut self,
+        scene: &RenderScene,
+        link_pose: &dyn Fn(&str) -> Option<Isometry3<f64>>,
+        object_pose: &dyn Fn(&str) -> Option<Isometry3<f64>>,
+        view: &CameraView,
+        lights: &[Light],
+    ) -> Result<RenderedFrame, RenderError> {
+        let poses = (link_pose, object_pose);
+        self.draw(scene, poses, view, lights, Channels::Colour)
+    }
+
+    fn draw(
+        &mut self,
+        scene: &RenderScene,
+        (link_pose, object_pose): Poses<'_>,
+        view: &CameraView,
+        lights: &[Light],
+        channels: Channels,
+    ) -> Result<RenderedFrame, RenderError> {
         let (w, h) = (view.width_px, view.height_px);
         let k = pixel_intrinsics(view, self.device.limits().max_texture_dimension_2d)?;
         let world_to_cam = view.pose_in_world.inverse();
@@ -310,12 +341,17 @@ impl Renderer {
                     store: wgpu::StoreOp::Store,
                 },
             };
+            let with_depth = [
+                Some(clear(&targets.color_view)),
+                Some(clear(&targets.depth_out_view)),
+            ];
+            let (attachments, pipeline) = match channels {
+                Channels::ColourAndDepth => (&with_depth[..], &self.pipeline),
+                Channels::Colour => (&with_depth[..1], &self.colour_pipeline),
+            };
             let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
                 label: Some("camera"),
-                color_attachments: &[
-                    Some(clear(&targets.color_view)),
-                    Some(clear(&targets.depth_out_view)),
-                ],
+                color_attachments: attachments,
                 depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
                     view: &targets.zbuf_view,
                     depth_ops: Some(wgpu::Operations {
@@ -328,7 +364,7 @@ impl Renderer {
                 occlusion_query_set: None,
                 multiview_mask: None,
             });
-            pass.set_pipeline(&self.pipeline);
+            pass.set_pipeline(pipeline);
             pass.set_bind_group(0, &self.frame_bind, &[]);
             for (d, _, _) in &visible {
                 pass.set_bind_group(1, &d.bind, &[]);
@@ -337,12 +373,28 @@ impl Renderer {
                 pass.draw_indexed(0..d.index_count, 0, 0..1);
             }
         }
-        targets.copy_to_buffers(&mut encoder);
+        let depth = channels == Channels::ColourAndDepth;
+        targets.copy_to_buffers(&mut encoder, depth);
         self.queue.submit([encoder.finish()]);
-        let frame = check(scope, "drawing").and_then(|()| targets.read(&self.device));
+        let frame = check(scope, "drawing").and_then(|()| targets.read(&self.device, depth));
         self.targets = Some(targets);
         frame
     }
+}
+
+/// The pose lookups of [`Renderer::render`]: URDF links by name, graspable objects by id.
+type Poses<'a> = (
+    &'a dyn Fn(&str) -> Option<Isometry3<f64>>,
+    &'a dyn Fn(&str) -> Option<Isometry3<f64>>,
+);
+
+/// Which images a render produces.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Channels {
+    /// Colour and optical depth.
+    ColourAndDepth,
+    /// Colour only.
+    Colour,
 }
 
 /// Distance (m) from the camera to the nearest point of a mesh's bounds (`lo`, `hi`, mesh frame)
@@ -390,11 +442,12 @@ fn frame_uniform(
     Ok(out)
 }
 
-/// The pipeline and its bind group layouts.
+/// The pipelines and their bind group layouts.
 struct Built {
     frame_layout: wgpu::BindGroupLayout,
     draw_layout: wgpu::BindGroupLayout,
     pipeline: wgpu::RenderPipeline,
+    colour_pipeline: wgpu::RenderPipeline,
 }
 
 fn build_pipeline(device: &wgpu::Device) -> Built {
@@ -444,57 +497,58 @@ fn build_pipeline(device: &wgpu::Device) -> Built {
         immediate_size: 0,
     });
     let attributes = wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3, 2 => Float32x2];
-    let pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-        label: Some("camera"),
-        layout: Some(&layout),
-        vertex: wgpu::VertexState {
-            module: &shader,
-            entry_point: Some("vs_main"),
-            compilation_options: Default::default(),
-            buffers: &[Some(wgpu::VertexBufferLayout {
-                array_stride: super::mesh::VERTEX_BYTES,
-                step_mode: wgpu::VertexStepMode::Vertex,
-                attributes: &attributes,
-            })],
-        },
-        primitive: wgpu::PrimitiveState {
-            topology: wgpu::PrimitiveTopology::TriangleList,
-            front_face: wgpu::FrontFace::Ccw,
-            cull_mode: Some(wgpu::Face::Back),
-            ..Default::default()
-        },
-        depth_stencil: Some(wgpu::DepthStencilState {
-            format: ZBUF_FORMAT,
-            depth_write_enabled: Some(true),
-            depth_compare: Some(wgpu::CompareFunction::Less),
-            stencil: Default::default(),
-            bias: Default::default(),
-        }),
-        multisample: Default::default(),
-        fragment: Some(wgpu::FragmentState {
-            module: &shader,
-            entry_point: Some("fs_main"),
-            compilation_options: Default::default(),
-            targets: &[
-                Some(wgpu::ColorTargetState {
-                    format: COLOR_FORMAT,
-                    blend: None,
-                    write_mask: wgpu::ColorWrites::ALL,
-                }),
-                Some(wgpu::ColorTargetState {
-                    format: DEPTH_OUT_FORMAT,
-                    blend: None,
-                    write_mask: wgpu::ColorWrites::ALL,
-                }),
-            ],
-        }),
-        multiview_mask: None,
-        cache: None,
-    });
+    let target = |format| {
+        Some(wgpu::ColorTargetState {
+            format,
+            blend: None,
+            write_mask: wgpu::ColorWrites::ALL,
+        })
+    };
+    let pipeline = |entry_point, targets: &[Option<wgpu::ColorTargetState>]| {
+        device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+            label: Some(entry_point),
+            layout: Some(&layout),
+            vertex: wgpu::VertexState {
+                module: &shader,
+                entry_point: Some("vs_main"),
+                compilation_options: Default::default(),
+                buffers: &[Some(wgpu::VertexBufferLayout {
+                    array_stride: super::mesh::VERTEX_BYTES,
+                    step_mode: wgpu::VertexStepMode::Vertex,
+                    attributes: &attributes,
+                })],
+            },
+            primitive: wgpu::PrimitiveState {
+                topology: wgpu::PrimitiveTopology::TriangleList,
+                front_face: wgpu::FrontFace::Ccw,
+                cull_mode: Some(wgpu::Face::Back),
+                ..Default::default()
+            },
+            depth_stencil: Some(wgpu::DepthStencilState {
+                format: ZBUF_FORMAT,
+                depth_write_enabled: Some(true),
+                depth_compare: Some(wgpu::CompareFunction::Less),
+                stencil: Default::default(),
+                bias: Default::default(),
+            }),
+            multisample: Default::default(),
+            fragment: Some(wgpu::FragmentState {
+                module: &shader,
+                entry_point: Some(entry_point),
+                compilation_options: Default::default(),
+                targets,
+            }),
+            multiview_mask: None,
+            cache: None,
+        })
+    };
+    let with_depth = pipeline("fs_main", &[target(COLOR_FORMAT), target(DEPTH_OUT_FORMAT)]);
+    let colour_only = pipeline("fs_colour", &[target(COLOR_FORMAT)]);
     Built {
         frame_layout,
         draw_layout,
-        pipeline,
+        pipeline: with_depth,
+        colour_pipeline: colour_only,
     }
 }
 

@@ -2,7 +2,8 @@
 //!
 //! [`Renderer`] owns the GPU (a real one where there is one, else Mesa's lavapipe or llvmpipe);
 //! [`RenderScene`] holds the meshes and textures of a scenario plus the robot's URDF visuals;
-//! [`Renderer::render`] draws them from a [`CameraView`] and reads back a [`RenderedFrame`].
+//! [`Renderer::render`] draws them from a [`CameraView`] and reads back a [`RenderedFrame`];
+//! [`Renderer::render_colour`] does the same without the depth image, as the cameras need.
 //!
 //! Camera model: the exact pinhole. A point (x, y, z) in the optical frame (z forward, x right,
 //! y down, m) lands at pixel coordinates u = fx x / z + cx, v = fy y / z + cy, where the pixel in
@@ -56,7 +57,7 @@ pub struct RenderedFrame {
     /// Colour, 3 bytes (sRGB-encoded R, G, B) per pixel, `width_px * height_px * 3` bytes.
     pub rgb: Vec<u8>,
     /// Depth per pixel: z of the surface in the optical frame (m); `f32::INFINITY` where nothing
-    /// was drawn.
+    /// was drawn. Empty from [`Renderer::render_colour`].
     pub depth_m: Vec<f32>,
 }
 

@@ -83,12 +83,14 @@ impl Targets {
         (self.width, self.height)
     }
 
-    /// Records the copies of both targets into the read-back buffers.
-    pub fn copy_to_buffers(&self, encoder: &mut wgpu::CommandEncoder) {
-        for (texture, buffer) in [
+    /// Records the copies of the colour target, and of the depth target when `depth`, into the
+    /// read-back buffers.
+    pub fn copy_to_buffers(&self, encoder: &mut wgpu::CommandEncoder, depth: bool) {
+        let both = [
             (&self.color, &self.color_buf),
             (&self.depth_out, &self.depth_buf),
-        ] {
+        ];
+        for (texture, buffer) in &both[..if depth { 2 } else { 1 }] {
             encoder.copy_texture_to_buffer(
                 wgpu::TexelCopyTextureInfo {
                     texture,
@@ -113,12 +115,15 @@ impl Targets {
         }
     }
 
-    /// Waits for the copies, maps both buffers and unpads them into a frame. A stored depth of
-    /// 0 (the clear value; drawn surfaces are at least the near plane away) becomes infinity.
-    pub fn read(&self, device: &wgpu::Device) -> Result<RenderedFrame, RenderError> {
+    /// Waits for the copies, maps the colour buffer (and the depth buffer when `depth`) and
+    /// unpads them into a frame (`depth_m` empty without `depth`). A stored depth of 0 (the
+    /// clear value; drawn surfaces are at least the near plane away) becomes infinity.
+    pub fn read(&self, device: &wgpu::Device, depth: bool) -> Result<RenderedFrame, RenderError> {
         let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
         let (tx, rx) = mpsc::channel();
-        for (i, buffer) in [&self.color_buf, &self.depth_buf].into_iter().enumerate() {
+        let buffers = [&self.color_buf, &self.depth_buf];
+        let buffers = &buffers[..if depth { 2 } else { 1 }];
+        for (i, buffer) in buffers.iter().enumerate() {
             let tx = tx.clone();
             buffer.map_async(wgpu::MapMode::Read, .., move |r| {
                 // The receiver lives until both callbacks ran; a send cannot fail before.
@@ -141,7 +146,7 @@ impl Targets {
         let row = (BYTES_PER_PIXEL * self.width) as usize;
         let (w, h) = (self.width as usize, self.height as usize);
         let mut rgb = Vec::with_capacity(w * h * 3);
-        let mut depth_m = Vec::with_capacity(w * h);
+        let mut depth_m = Vec::with_capacity(if depth { w * h } else { 0 });
         {
             let mapped = |b: &wgpu::Buffer| {
                 b.get_mapped_range(..).map_err(|e| RenderError::Gpu {
@@ -150,20 +155,26 @@ impl Targets {
                 })
             };
             let colour = mapped(&self.color_buf)?;
-            let depth = mapped(&self.depth_buf)?;
             for y in 0..h {
                 let start = y * self.padded_row as usize;
                 for px in colour[start..start + row].chunks_exact(4) {
                     rgb.extend_from_slice(&px[..3]);
                 }
-                for d in depth[start..start + row].chunks_exact(4) {
-                    let z = f32::from_ne_bytes([d[0], d[1], d[2], d[3]]);
-                    depth_m.push(if z > 0.0 { z } else { f32::INFINITY });
+            }
+            if depth {
+                let stored = mapped(&self.depth_buf)?;
+                for y in 0..h {
+                    let start = y * self.padded_row as usize;
+                    for d in stored[start..start + row].chunks_exact(4) {
+                        let z = f32::from_ne_bytes([d[0], d[1], d[2], d[3]]);
+                        depth_m.push(if z > 0.0 { z } else { f32::INFINITY });
+                    }
                 }
             }
         }
-        self.color_buf.unmap();
-        self.depth_buf.unmap();
+        for buffer in buffers {
+            buffer.unmap();
+        }
         check(scope, "reading back")?;
         Ok(RenderedFrame {
             width_px: self.width,
