@@ -72,11 +72,15 @@ fn whole_pow(x: f32, e: u32) -> f32 {
     return low * high;
 }
 
-// The lit colour of a fragment.
-fn shade(in: VsOut) -> vec4<f32> {
+// The textured albedo of a fragment.
+fn textured(in: VsOut) -> vec3<f32> {
+    return draw.color.rgb * textureSample(albedo_tex, albedo_sampler, in.uv).rgb;
+}
+
+// The lit colour of a fragment of albedo `albedo`.
+fn shade(in: VsOut, albedo: vec3<f32>) -> vec4<f32> {
     let n = normalize(in.n_cam);
     let v = normalize(-in.p_cam);
-    let albedo = draw.color.rgb * textureSample(albedo_tex, albedo_sampler, in.uv).rgb;
     var lit = frame.ambient.rgb * albedo;
     let count = u32(frame.ambient.w);
     let shininess = u32(draw.params.w);
@@ -90,17 +94,33 @@ fn shade(in: VsOut) -> vec4<f32> {
     return vec4<f32>(clamp(lit, vec3<f32>(0.0), vec3<f32>(1.0)), 1.0);
 }
 
-// Colour and optical depth.
-@fragment
-fn fs_main(in: VsOut) -> FsOut {
+fn with_depth(in: VsOut, colour: vec4<f32>) -> FsOut {
     var out: FsOut;
-    out.color = shade(in);
+    out.color = colour;
     out.depth = vec4<f32>(in.p_cam.z, 0.0, 0.0, 0.0);
     return out;
 }
 
-// Colour only: what the simulated cameras deliver.
+// Colour and optical depth of a textured mesh.
+@fragment
+fn fs_main(in: VsOut) -> FsOut {
+    return with_depth(in, shade(in, textured(in)));
+}
+
+// Colour and optical depth of an untextured mesh: its albedo alone, no texture sample.
+@fragment
+fn fs_main_flat(in: VsOut) -> FsOut {
+    return with_depth(in, shade(in, draw.color.rgb));
+}
+
+// Colour only (what the simulated cameras deliver) of a textured mesh.
 @fragment
 fn fs_colour(in: VsOut) -> @location(0) vec4<f32> {
-    return shade(in);
+    return shade(in, textured(in));
+}
+
+// Colour only of an untextured mesh.
+@fragment
+fn fs_colour_flat(in: VsOut) -> @location(0) vec4<f32> {
+    return shade(in, draw.color.rgb);
 }

@@ -1,5 +1,5 @@
-//! The GPU: adapter choice, device, the render pipelines (colour and depth, or colour only),
-//! texture uploads and drawing.
+//! The GPU: adapter choice, device, the render pipelines (colour and depth, or colour only;
+//! textured or flat), texture uploads and drawing.
 
 use std::future::Future;
 use std::pin::pin;
@@ -40,10 +40,7 @@ pub struct Renderer {
     queue: wgpu::Queue,
     info: wgpu::AdapterInfo,
     draw_layout: wgpu::BindGroupLayout,
-    /// Writes the colour and the optical depth.
-    pipeline: wgpu::RenderPipeline,
-    /// Writes the colour only (the same colour, bit for bit).
-    colour_pipeline: wgpu::RenderPipeline,
+    pipelines: Pipelines,
     sampler: wgpu::Sampler,
     frame_uniform: wgpu::Buffer,
     frame_bind: wgpu::BindGroup,
@@ -120,8 +117,7 @@ impl Renderer {
             queue,
             info,
             draw_layout: built.draw_layout,
-            pipeline: built.pipeline,
-            colour_pipeline: built.colour_pipeline,
+            pipelines: built.pipelines,
             sampler,
             frame_uniform,
             frame_bind,
@@ -345,9 +341,9 @@ impl Renderer {
                 Some(clear(&targets.color_view)),
                 Some(clear(&targets.depth_out_view)),
             ];
-            let (attachments, pipeline) = match channels {
-                Channels::ColourAndDepth => (&with_depth[..], &self.pipeline),
-                Channels::Colour => (&with_depth[..1], &self.colour_pipeline),
+            let attachments = match channels {
+                Channels::ColourAndDepth => &with_depth[..],
+                Channels::Colour => &with_depth[..1],
             };
             let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
                 label: Some("camera"),
@@ -364,9 +360,13 @@ impl Renderer {
                 occlusion_query_set: None,
                 multiview_mask: None,
             });
-            pass.set_pipeline(pipeline);
             pass.set_bind_group(0, &self.frame_bind, &[]);
+            let mut bound = None;
             for (d, _, _) in &visible {
+                if bound != Some(d.textured) {
+                    pass.set_pipeline(self.pipelines.get(channels, d.textured));
+                    bound = Some(d.textured);
+                }
                 pass.set_bind_group(1, &d.bind, &[]);
                 pass.set_vertex_buffer(0, d.vertices.slice(..));
                 pass.set_index_buffer(d.indices.slice(..), wgpu::IndexFormat::Uint32);
@@ -442,12 +442,32 @@ fn frame_uniform(
     Ok(out)
 }
 
+/// The render pipelines: with or without the depth image, textured or flat. A flat one skips
+/// the texture sample (a third of a CPU renderer's shading cost) and gives the same colour as
+/// sampling the white texel of an untextured mesh.
+struct Pipelines {
+    depth_textured: wgpu::RenderPipeline,
+    depth_flat: wgpu::RenderPipeline,
+    colour_textured: wgpu::RenderPipeline,
+    colour_flat: wgpu::RenderPipeline,
+}
+
+impl Pipelines {
+    fn get(&self, channels: Channels, textured: bool) -> &wgpu::RenderPipeline {
+        match (channels, textured) {
+            (Channels::ColourAndDepth, true) => &self.depth_textured,
+            (Channels::ColourAndDepth, false) => &self.depth_flat,
+            (Channels::Colour, true) => &self.colour_textured,
+            (Channels::Colour, false) => &self.colour_flat,
+        }
+    }
+}
+
 /// The pipelines and their bind group layouts.
 struct Built {
     frame_layout: wgpu::BindGroupLayout,
     draw_layout: wgpu::BindGroupLayout,
-    pipeline: wgpu::RenderPipeline,
-    colour_pipeline: wgpu::RenderPipeline,
+    pipelines: Pipelines,
 }
 
 fn build_pipeline(device: &wgpu::Device) -> Built {
@@ -542,13 +562,17 @@ fn build_pipeline(device: &wgpu::Device) -> Built {
             cache: None,
         })
     };
-    let with_depth = pipeline("fs_main", &[target(COLOR_FORMAT), target(DEPTH_OUT_FORMAT)]);
-    let colour_only = pipeline("fs_colour", &[target(COLOR_FORMAT)]);
+    let with_depth = [target(COLOR_FORMAT), target(DEPTH_OUT_FORMAT)];
+    let pipelines = Pipelines {
+        depth_textured: pipeline("fs_main", &with_depth),
+        depth_flat: pipeline("fs_main_flat", &with_depth),
+        colour_textured: pipeline("fs_colour", &with_depth[..1]),
+        colour_flat: pipeline("fs_colour_flat", &with_depth[..1]),
+    };
     Built {
         frame_layout,
         draw_layout,
-        pipeline: with_depth,
-        colour_pipeline: colour_only,
+        pipelines,
     }
 }
 

@@ -38,6 +38,9 @@ pub(super) struct Drawable {
     pub bounds: ([f32; 3], [f32; 3]),
     /// Linear RGB albedo (multiplies the texture) and 1.
     pub color: [f32; 4],
+    /// Whether it has a texture; untextured meshes are drawn without sampling one (their
+    /// bind group holds a white texel, which would multiply the albedo by exactly 1).
+    pub textured: bool,
     /// Texture-coordinate scale (x, y), specular strength, Blinn-Phong exponent (a whole number
     /// below 64: the shader's `whole_pow` takes its low 6 bits).
     pub params: [f32; 4],
@@ -193,6 +196,7 @@ impl Builder<'_> {
             anchor,
             bounds: mesh.bounds(),
             color: [color[0], color[1], color[2], 1.0],
+            textured: texture.is_some(),
             params,
             vertices,
             indices,
