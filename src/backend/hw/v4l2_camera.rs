@@ -2,8 +2,8 @@
 //! crate's memory-mapped streaming: MJPEG when the device offers it (the C910's full-rate mode),
 //! else YUYV. Not exercised by the tests: this machine has no video device. The stream lives on
 //! the webcam's capture thread, so that the v4l crate's `Drop`, which panics when stopping the
-//! stream fails other than by the device's removal, can only end that thread (the backend then
-//! reports the camera lost), never the control loop.
+//! stream fails other than by the device's removal, runs only once that thread's loop has ended
+//! (on a reported failure or at shutdown) and cannot reach the control loop.
 
 use std::time::Duration;
 
