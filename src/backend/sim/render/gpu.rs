@@ -307,10 +307,11 @@ impl Renderer {
             bytes.extend(floats(&d.params));
             visible.push((d, bytes, distance_to_bounds(&model_view, d.bounds)));
         }
-        // Nearest first, so the depth test rejects hidden fragments before they are shaded
-        // (a CPU renderer's cost is mostly shading). The image is the same in any order, but
-        // for exact depth ties.
-        visible.sort_by(|a, b| a.2.total_cmp(&b.2));
+        // Nearest first and the floor last, so the depth test rejects hidden fragments before
+        // they are shaded (a CPU renderer's cost is mostly shading; the floor's nearest point
+        // is often under the camera, and it would be drawn before all that hides it). The
+        // image is the same in any order, but for exact depth ties.
+        visible.sort_by(|a, b| (a.0.background.cmp(&b.0.background)).then(a.2.total_cmp(&b.2)));
 
         let scope = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
         let targets = match self.targets.take() {

@@ -38,6 +38,9 @@ pub(super) struct Drawable {
     pub bounds: ([f32; 3], [f32; 3]),
     /// Linear RGB albedo (multiplies the texture) and 1.
     pub color: [f32; 4],
+    /// Drawn after everything else (the floor: nothing in the scene is behind it), so that
+    /// what stands on it hides its fragments before they are shaded.
+    pub background: bool,
     /// Whether it has a texture; untextured meshes are drawn without sampling one (their
     /// bind group holds a white texel, which would multiply the albedo by exactly 1).
     pub textured: bool,
@@ -106,7 +109,8 @@ impl RenderScene {
                 0.1,
                 16.0,
             ],
-        );
+        )
+        .background = true;
         for sb in scenario.static_boxes() {
             b.add(
                 sb.id.clone(),
@@ -186,7 +190,7 @@ impl Builder<'_> {
         color: [f32; 3],
         texture: Option<&wgpu::TextureView>,
         params: [f32; 4],
-    ) {
+    ) -> &mut Drawable {
         let r = self.renderer;
         let vertices = r.buffer(&name, &mesh.vertex_bytes(), wgpu::BufferUsages::VERTEX);
         let indices = r.buffer(&name, &mesh.index_bytes(), wgpu::BufferUsages::INDEX);
@@ -196,6 +200,7 @@ impl Builder<'_> {
             anchor,
             bounds: mesh.bounds(),
             color: [color[0], color[1], color[2], 1.0],
+            background: false,
             textured: texture.is_some(),
             params,
             vertices,
@@ -204,6 +209,8 @@ impl Builder<'_> {
             uniform,
             bind,
         });
+        let last = self.drawables.len() - 1;
+        &mut self.drawables[last]
     }
 }
 
