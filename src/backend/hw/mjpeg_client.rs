@@ -8,6 +8,8 @@ use std::time::{Duration, Instant};
 
 /// Bytes buffered without a complete part before the stream counts as malformed.
 const MAX_PENDING_BYTES: usize = 16 * 1024 * 1024;
+/// Bytes of an HTTP response head beyond which the server counts as not an MJPEG stream.
+const MAX_HEAD_BYTES: usize = 64 * 1024;
 /// Bytes one socket read asks for.
 const READ_CHUNK_BYTES: usize = 64 * 1024;
 
@@ -165,6 +167,8 @@ fn is_timeout(e: &std::io::Error) -> bool {
 pub struct MjpegClient {
     socket: TcpStream,
     parts: PartParser,
+    /// Buffer of one socket read.
+    chunk: Vec<u8>,
 }
 
 impl MjpegClient {
@@ -198,8 +202,14 @@ impl MjpegClient {
             if let Some(i) = find(&pending, b"\r\n\r\n") {
                 break i;
             }
+            if pending.len() > MAX_HEAD_BYTES {
+                return Err(format!(
+                    "no end of the HTTP response head in {} bytes",
+                    pending.len()
+                ));
+            }
             let left = deadline.saturating_duration_since(Instant::now());
-            if left.is_zero() || pending.len() > 64 * 1024 {
+            if left.is_zero() {
                 return Err(format!("no HTTP response head within {open_timeout:?}"));
             }
             socket.set_read_timeout(Some(left)).map_err(io)?;
@@ -215,20 +225,23 @@ impl MjpegClient {
         let mut parts = PartParser::new(&boundary);
         parts.pending = pending.split_off(head_len + 4);
         socket.set_read_timeout(Some(read_timeout)).map_err(io)?;
-        Ok(MjpegClient { socket, parts })
+        Ok(MjpegClient {
+            socket,
+            parts,
+            chunk: vec![0; READ_CHUNK_BYTES],
+        })
     }
 
     /// The next frame's JPEG bytes; `Ok(None)` when nothing complete arrived within the read
     /// timeout; an error when the stream ended or is malformed.
     pub fn next_jpeg(&mut self) -> Result<Option<Vec<u8>>, String> {
-        let mut chunk = vec![0u8; READ_CHUNK_BYTES];
         loop {
             if let Some(part) = self.parts.next_part()? {
                 return Ok(Some(part));
             }
-            match self.socket.read(&mut chunk) {
+            match self.socket.read(&mut self.chunk) {
                 Ok(0) => return Err("the server closed the stream".into()),
-                Ok(n) => self.parts.pending.extend_from_slice(&chunk[..n]),
+                Ok(n) => self.parts.pending.extend_from_slice(&self.chunk[..n]),
                 Err(e) if is_timeout(&e) => return Ok(None),
                 Err(e) if e.kind() == ErrorKind::Interrupted => {}
                 Err(e) => return Err(e.to_string()),
