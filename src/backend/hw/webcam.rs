@@ -87,6 +87,8 @@ struct Latest {
     at: Option<Instant>,
     /// The capture thread's failure, if it stopped.
     error: Option<WebcamError>,
+    /// Native size of the newest frame (px; 0 x 0 before the first frame of a stream).
+    native_px: (u32, u32),
 }
 
 /// An open webcam with its capture thread.
@@ -100,8 +102,6 @@ pub struct Webcam {
     rate_hz: f64,
     /// How the frames arrive: "v4l2 MJPG", "v4l2 YUYV" or "http mjpeg".
     backend: String,
-    /// Native size of the newest frame (px), shared with the capture thread.
-    native_px: Arc<Mutex<(u32, u32)>>,
 }
 
 /// Where the frames come from.
@@ -168,17 +168,17 @@ impl Webcam {
     /// Opens the camera and starts capturing; fails within `open_timeout_s`.
     pub fn open(settings: WebcamSettings) -> Result<Webcam, WebcamError> {
         let (mut source, native, rate_hz, backend) = open_source(&settings)?;
-        let latest = Arc::new(Mutex::new(Latest::default()));
+        let latest = Arc::new(Mutex::new(Latest {
+            native_px: native,
+            ..Latest::default()
+        }));
         let stop = Arc::new(AtomicBool::new(false));
-        let native_px = Arc::new(Mutex::new(native));
         let thread = {
-            let (latest, stop, native_px) = (latest.clone(), stop.clone(), native_px.clone());
+            let (latest, stop) = (latest.clone(), stop.clone());
+            let name = settings.source.clone();
             std::thread::Builder::new()
                 .name("webcam".into())
-                .spawn({
-                    let name = settings.source.clone();
-                    move || capture_loop(&mut source, &name, &latest, &stop, &native_px)
-                })
+                .spawn(move || capture_loop(&mut source, &name, &latest, &stop))
                 .map_err(|e| WebcamError::Open {
                     source_name: settings.source.clone(),
                     detail: format!("capture thread: {e}"),
@@ -192,14 +192,17 @@ impl Webcam {
             opened_at: Instant::now(),
             rate_hz,
             backend,
-            native_px,
         })
     }
 
     /// The native format: width (px) and height (px) of the newest frame (0 before the first
     /// frame of a stream), frame rate (Hz, 0 when unknown) and how the frames arrive.
     pub fn format(&self) -> (u32, u32, f64, &str) {
-        let (w, h) = *self.native_px.lock().unwrap_or_else(|e| e.into_inner());
+        let (w, h) = self
+            .latest
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .native_px;
         (w, h, self.rate_hz, &self.backend)
     }
 
@@ -278,19 +281,12 @@ impl Webcam {
     }
 }
 
-fn capture_loop(
-    source: &mut Source,
-    source_name: &str,
-    latest: &Mutex<Latest>,
-    stop: &AtomicBool,
-    native_px: &Mutex<(u32, u32)>,
-) {
+fn capture_loop(source: &mut Source, source_name: &str, latest: &Mutex<Latest>, stop: &AtomicBool) {
     while !stop.load(Ordering::Relaxed) {
         match source.next(source_name) {
             Ok(Some(frame)) => {
-                *native_px.lock().unwrap_or_else(|e| e.into_inner()) =
-                    (frame.width_px, frame.height_px);
                 let mut l = latest.lock().unwrap_or_else(|e| e.into_inner());
+                l.native_px = (frame.width_px, frame.height_px);
                 l.frame = Some(frame);
                 l.at = Some(Instant::now());
             }
