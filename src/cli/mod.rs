@@ -7,6 +7,7 @@ mod kinematics;
 mod list;
 mod render;
 mod run;
+mod scenes;
 mod sim;
 mod trial;
 
@@ -152,6 +153,12 @@ pub enum Command {
         #[command(flatten)]
         args: run::RunArgs,
     },
+    /// Generated scenes: scenario files drawn from a declared distribution.
+    Scenes {
+        /// What to do.
+        #[command(subcommand)]
+        command: scenes::ScenesCommand,
+    },
     /// Run a batch of trials in parallel and summarize them beside the thesis's results.
     Trials {
         /// Robot description.
@@ -176,5 +183,6 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
         Command::Hw { model, command } => hw::check(model.load()?, &command),
         Command::Emulate { model, args } => hw::emulate(model.load()?, &args),
         Command::Run { model, args } => run::run(model.load()?, &args),
+        Command::Scenes { command } => scenes::run(&command),
     }
 }

@@ -8,7 +8,8 @@ use crate::backend::sim::scene::Scenario;
 use crate::backend::sim::CameraConfig;
 use crate::control::distance::DistanceMode;
 use crate::model::RobotModel;
-use crate::trial::batch::{run_batch, BatchSpec};
+use crate::trial::batch::{run_batch, run_scenes, BatchSpec};
+use crate::trial::classes::class_table;
 use crate::trial::hil::run_hil_trial;
 use crate::trial::plots::PlotError;
 use crate::trial::report::{summarize, table, write_trial};
@@ -177,48 +178,84 @@ pub struct TrialsArgs {
     /// Fit the Bumblebee2 stereo pair (see `wmra trial --stereo`).
     #[arg(long)]
     pub stereo: bool,
+    /// Run N generated scenes instead of `--scene` (seeds `--seed`..`--seed` + N - 1, one
+    /// trial each; see `wmra scenes generate`).
+    #[arg(long, value_name = "N")]
+    pub generated: Option<u64>,
+    /// The distribution of `--generated` scenes.
+    #[arg(long, default_value = super::scenes::DEFAULT_DISTRIBUTION)]
+    pub distribution: PathBuf,
+}
+
+/// Prints one finished trial of a batch.
+fn progress_line(k: usize, n: usize, r: &crate::trial::batch::TrialResult) {
+    match r {
+        Ok(o) => eprintln!(
+            "[{k}/{n}] seed {} {} {:.1} s simulated{}",
+            o.report.seed,
+            if o.report.success {
+                "SUCCESS"
+            } else {
+                "FAILED "
+            },
+            o.report.duration_s,
+            o.report
+                .cause
+                .as_ref()
+                .map_or(String::new(), |c| format!(" ({c:?}: {})", o.report.detail))
+        ),
+        Err(e) => eprintln!("[{k}/{n}] error: {e}"),
+    }
 }
 
 /// Runs a batch and prints the table beside the thesis's numbers.
 pub fn run_batch_cli(model: RobotModel, args: &TrialsArgs) -> Result<(), CliError> {
-    let scenario = Scenario::load(&args.scene)?;
-    let base_dir = args.scene.parent().map(PathBuf::from).unwrap_or_default();
     let template = trial_options(&model, args.seed, &args.distance, args.stereo)?;
     let started = std::time::Instant::now();
-    let progress = |k: usize, n: usize, r: &Result<_, _>| match r {
-        Ok(o) => {
-            let o: &crate::trial::runner::TrialOutcome = o;
-            eprintln!(
-                "[{k}/{n}] seed {} {} {:.1} s simulated{}",
-                o.report.seed,
-                if o.report.success {
-                    "SUCCESS"
-                } else {
-                    "FAILED "
-                },
-                o.report.duration_s,
-                o.report
-                    .cause
-                    .as_ref()
-                    .map_or(String::new(), |c| format!(" ({c:?})"))
-            )
+    let (name, scenes, outcomes) = match args.generated {
+        Some(n) => {
+            let (scenes, base_dir) = super::scenes::generated(&args.distribution, n, args.seed)?;
+            let outcomes = run_scenes(
+                &model,
+                &scenes,
+                &base_dir,
+                template,
+                args.jobs,
+                &progress_line,
+            );
+            let name = format!(
+                "generated {}..{}",
+                args.seed,
+                args.seed + n.saturating_sub(1)
+            );
+            (name, Some(scenes), outcomes)
         }
-        Err(e) => eprintln!("[{k}/{n}] error: {e}"),
+        None => {
+            let scenario = Scenario::load(&args.scene)?;
+            let base_dir = args.scene.parent().map(PathBuf::from).unwrap_or_default();
+            let spec = BatchSpec {
+                scenario: &scenario,
+                base_dir: &base_dir,
+                template,
+                seed: args.seed,
+                n: args.n,
+                jobs: args.jobs,
+            };
+            let outcomes = run_batch(&model, &spec, &progress_line);
+            (scenario.name.clone(), None, outcomes)
+        }
     };
-    let spec = BatchSpec {
-        scenario: &scenario,
-        base_dir: &base_dir,
-        template,
-        seed: args.seed,
-        n: args.n,
-        jobs: args.jobs,
-    };
-    let outcomes = run_batch(&model, &spec, &progress);
+    let n = outcomes.len();
     let wall = started.elapsed().as_secs_f64();
     let mut reports = Vec::new();
     for (i, o) in outcomes.into_iter().enumerate() {
         let o = o.map_err(|e| CliError::Usage {
-            flag: "--scene".into(),
+            flag: if scenes.is_some() {
+                "--generated"
+            } else {
+                "--scene"
+            }
+            .into(),
             problem: e.to_string(),
         })?;
         let dir = args.out.join(format!("trial_{i:03}"));
@@ -237,7 +274,7 @@ pub fn run_batch_cli(model: RobotModel, args: &TrialsArgs) -> Result<(), CliErro
         warn_plots(&plot_errors);
         reports.push(o.report);
     }
-    let summary = summarize(&scenario.name, &reports);
+    let summary = summarize(&name, &reports);
     let io = |e: std::io::Error| CliError::Usage {
         flag: "--out".into(),
         problem: format!("{}: {e}", args.out.display()),
@@ -246,8 +283,19 @@ pub fn run_batch_cli(model: RobotModel, args: &TrialsArgs) -> Result<(), CliErro
     let json = serde_json::to_string_pretty(&summary).map_err(|e| io(std::io::Error::other(e)))?;
     std::fs::write(args.out.join("summary.json"), json).map_err(io)?;
     // Wall time per trial with `jobs` in parallel: total wall time x jobs / n.
-    let per_trial = wall * args.jobs.max(1) as f64 / args.n.max(1) as f64;
-    let text = table(&summary, per_trial);
+    let per_trial = wall * args.jobs.max(1) as f64 / n.max(1) as f64;
+    let mut text = table(&summary, per_trial);
+    if let Some(scenes) = &scenes {
+        let pairs: Vec<_> = scenes.iter().zip(&reports).collect();
+        text += "\nsuccess by class\n";
+        text += &class_table(&pairs);
+        text += "\nfailures\n";
+        for (s, r) in &pairs {
+            if let Some(c) = &r.cause {
+                text += &format!("  {} {c:?}: {}\n", s.name, r.detail);
+            }
+        }
+    }
     std::fs::write(args.out.join("summary.txt"), &text).map_err(io)?;
     print!("{text}");
     Ok(())

@@ -6,6 +6,7 @@ use std::sync::Mutex;
 
 use super::runner::{run_trial_on, TrialError, TrialOptions, TrialOutcome};
 use crate::backend::sim::scene::Scenario;
+use crate::backend::sim::CameraRig;
 use crate::model::RobotModel;
 
 /// The seed of trial `index` of a batch seeded with `batch_seed` (SplitMix64, so neighbouring
@@ -52,24 +53,58 @@ pub fn run_batch(
         n,
         jobs,
     } = *spec;
+    // Each worker renders all its trials with one rig (see `CameraRig`).
+    run_parallel(n, jobs, progress, |i, rig| {
+        let opts = TrialOptions {
+            seed: trial_seed(batch_seed, i as u64),
+            ..template
+        };
+        run_trial_on(model, scenario, base_dir, &opts, rig)
+    })
+}
+
+/// Runs one trial of each scenario in `scenes` (each with its own `seed`, unrandomized unless
+/// its `randomize` ranges say so), textures resolving against `base_dir`; `progress` as for
+/// [`run_batch`]. The results come back in the order of `scenes`.
+pub fn run_scenes(
+    model: &RobotModel,
+    scenes: &[Scenario],
+    base_dir: &Path,
+    template: TrialOptions,
+    jobs: usize,
+    progress: &(dyn Fn(usize, usize, &TrialResult) + Sync),
+) -> Vec<TrialResult> {
+    run_parallel(scenes.len(), jobs, progress, |i, _| {
+        let opts = TrialOptions {
+            seed: scenes[i].seed,
+            ..template
+        };
+        // A rig is built from one scenario's objects and textures: a new one per scene.
+        run_trial_on(model, &scenes[i], base_dir, &opts, &mut None)
+    })
+}
+
+/// Runs `trial(i, rig)` for i in 0..n on `jobs` threads, each thread keeping one rig slot
+/// across its trials; `progress` as for [`run_batch`]. Results in index order.
+fn run_parallel(
+    n: usize,
+    jobs: usize,
+    progress: &(dyn Fn(usize, usize, &TrialResult) + Sync),
+    trial: impl Fn(usize, &mut Option<CameraRig>) -> TrialResult + Sync,
+) -> Vec<TrialResult> {
     let next = AtomicUsize::new(0);
     let done = AtomicUsize::new(0);
     let results: Mutex<Vec<Option<TrialResult>>> = Mutex::new((0..n).map(|_| None).collect());
     std::thread::scope(|scope| {
         for _ in 0..jobs.clamp(1, n.max(1)) {
             scope.spawn(|| {
-                // Each worker renders all its trials with one rig (see `CameraRig`).
                 let mut rig = None;
                 loop {
                     let i = next.fetch_add(1, Ordering::SeqCst);
                     if i >= n {
                         break;
                     }
-                    let opts = TrialOptions {
-                        seed: trial_seed(batch_seed, i as u64),
-                        ..template
-                    };
-                    let outcome = run_trial_on(model, scenario, base_dir, &opts, &mut rig);
+                    let outcome = trial(i, &mut rig);
                     let finished = done.fetch_add(1, Ordering::SeqCst) + 1;
                     progress(finished, n, &outcome);
                     if let Ok(mut r) = results.lock() {

@@ -138,7 +138,7 @@ pub(super) struct Rect {
 
 impl Rect {
     /// A rectangle rotated by `yaw` (rad) about its centre.
-    fn new(center: Vector2<f64>, yaw: f64, half: Vector2<f64>) -> Rect {
+    pub(super) fn new(center: Vector2<f64>, yaw: f64, half: Vector2<f64>) -> Rect {
         let (s, c) = yaw.sin_cos();
         Rect {
             center,
@@ -174,6 +174,14 @@ impl Rect {
             ObjectShape::Cylinder { radius_m, .. } => {
                 Rect::new(center, 0.0, Vector2::new(radius_m, radius_m))
             }
+        }
+    }
+
+    /// The rectangle grown by `margin_m` (m) on every side.
+    pub(super) fn grown(&self, margin_m: f64) -> Rect {
+        Rect {
+            half: self.half.add_scalar(margin_m),
+            ..*self
         }
     }
 

@@ -22,7 +22,9 @@
 //! position_m = [2.0, 0.0, 0.0]
 //! ```
 
+mod distribution;
 mod error;
+mod generate;
 mod geometry;
 mod object;
 mod randomize;
@@ -35,7 +37,12 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
+pub use distribution::{
+    DistractorDist, Distribution, GoalDist, LabelDist, LightingDist, NoiseDist, ObstacleDist,
+    Range, RoomDist, StartDist, SupportDist,
+};
 pub use error::ScenarioError;
+pub use generate::{GOAL_ID, SUPPORT_ID};
 pub use geometry::{
     SolidBox, CHAIR_FOOTPRINT_X_M, CHAIR_FOOTPRINT_Y_M, SHELF_PANEL_THICKNESS_M, TABLE_LEG_SIDE_M,
     TABLE_TOP_THICKNESS_M,
