@@ -270,6 +270,7 @@ fn approach_at(
         goal_height_m: 0.27,
         approach_yaw_rad: None,
         hold_chair: false,
+        arm_finish_allowed: true,
     };
     approach_step(m, &input, &ApproachParams::default()).unwrap()
 }

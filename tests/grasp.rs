@@ -106,6 +106,7 @@ fn ibvs_from_a_perturbed_pose_converges_closes_and_lifts() {
         delivery_in_chair_m: Vector3::new(0.75, 0.0, 0.75),
         distance_mode: DistanceMode::Fused,
         approach: ApproachParams::default(),
+        method: wmra::control::method::Method::Generalized,
     };
     let mut task = TaskMachine::new(&m, config).unwrap();
     stand_still(&mut b, 9);

@@ -108,6 +108,7 @@ fn hardware_task(model: &RobotModel, args: &RunArgs) -> Result<TaskMachine, CliE
         delivery_in_chair_m: parse_delivery(&args.delivery_m)?,
         distance_mode: DistanceMode::Fused,
         approach: ApproachParams::default(),
+        method: crate::control::method::Method::default(),
     };
     TaskMachine::new(model, config).ok_or_else(|| usage("--sensors", "no gripper IR sensor"))
 }
@@ -132,9 +133,14 @@ pub fn run(model: RobotModel, args: &RunArgs) -> Result<(), CliError> {
             let start = rig
                 .with_world(|w, _| w.object_pose(&goal.id))
                 .ok_or_else(|| usage("--scene", "the goal object is not in the world"))?;
-            let setup = prepare(&model, scenario, start, DistanceMode::Fused, |pose| {
-                rig.render_at(pose)
-            })
+            let setup = prepare(
+                &model,
+                scenario,
+                start,
+                DistanceMode::Fused,
+                crate::control::method::Method::default(),
+                |pose| rig.render_at(pose),
+            )
             .map_err(|e| usage("--scene", e))?;
             let hw = rig.config_for(&hw);
             (Some(rig), hw, setup.task)

@@ -7,6 +7,7 @@ use crate::backend::hw::HwConfig;
 use crate::backend::sim::scene::Scenario;
 use crate::backend::sim::CameraConfig;
 use crate::control::distance::DistanceMode;
+use crate::control::method::Method;
 use crate::model::RobotModel;
 use crate::trial::batch::{run_batch, run_scenes, BatchSpec};
 use crate::trial::classes::class_table;
@@ -34,6 +35,10 @@ pub struct TrialArgs {
     /// potential field beside the platform IR sensors.
     #[arg(long)]
     pub stereo: bool,
+    /// Controller: `generalized` (the departures measured in docs/controller.md) or `thesis`
+    /// (Pence 2011 as written).
+    #[arg(long, default_value = "generalized", value_parser = ["generalized", "thesis"])]
+    pub method: String,
     /// Backend: `sim` (the simulator, as fast as it runs) or `hw` (the hardware backend, in real
     /// time, against the devices of `--config`; with an `[emulator]` section, against
     /// emulators started in-process).
@@ -51,6 +56,7 @@ fn trial_options(
     seed: u64,
     distance: &str,
     stereo: bool,
+    method: &str,
 ) -> Result<TrialOptions, CliError> {
     let camera = model
         .sensors
@@ -63,6 +69,9 @@ fn trial_options(
     let mut opts = TrialOptions::standard(seed, camera);
     if distance == "ir-only" {
         opts.distance_mode = DistanceMode::IrOnly;
+    }
+    if method == "thesis" {
+        opts.method = Method::Thesis;
     }
     if stereo {
         let left = model
@@ -101,7 +110,13 @@ pub fn run(model: RobotModel, args: &TrialArgs) -> Result<(), CliError> {
             problem: e.to_string(),
         })?;
         let config_dir = path.parent().map(PathBuf::from).unwrap_or_default();
-        let opts = trial_options(&model, args.seed.unwrap_or(1), &args.distance, args.stereo)?;
+        let opts = trial_options(
+            &model,
+            args.seed.unwrap_or(1),
+            &args.distance,
+            args.stereo,
+            &args.method,
+        )?;
         run_hil_trial(&model, &hw, &config_dir, &opts).map_err(|e| CliError::Usage {
             flag: "--config".into(),
             problem: e.to_string(),
@@ -114,6 +129,7 @@ pub fn run(model: RobotModel, args: &TrialArgs) -> Result<(), CliError> {
             args.seed.unwrap_or(scenario.seed),
             &args.distance,
             args.stereo,
+            &args.method,
         )?;
         run_trial(&model, &scenario, &base_dir, &opts).map_err(|e| CliError::Usage {
             flag: "--scene".into(),
@@ -178,6 +194,9 @@ pub struct TrialsArgs {
     /// Fit the Bumblebee2 stereo pair (see `wmra trial --stereo`).
     #[arg(long)]
     pub stereo: bool,
+    /// Controller: `generalized` or `thesis` (see `wmra trial --method`).
+    #[arg(long, default_value = "generalized", value_parser = ["generalized", "thesis"])]
+    pub method: String,
     /// Run N generated scenes instead of `--scene` (seeds `--seed`..`--seed` + N - 1, one
     /// trial each; see `wmra scenes generate`).
     #[arg(long, value_name = "N")]
@@ -210,7 +229,7 @@ fn progress_line(k: usize, n: usize, r: &crate::trial::batch::TrialResult) {
 
 /// Runs a batch and prints the table beside the thesis's numbers.
 pub fn run_batch_cli(model: RobotModel, args: &TrialsArgs) -> Result<(), CliError> {
-    let template = trial_options(&model, args.seed, &args.distance, args.stereo)?;
+    let template = trial_options(&model, args.seed, &args.distance, args.stereo, &args.method)?;
     let started = std::time::Instant::now();
     let (name, scenes, outcomes) = match args.generated {
         Some(n) => {

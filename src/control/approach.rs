@@ -113,6 +113,9 @@ pub struct ApproachInput<'a> {
     pub approach_yaw_rad: Option<f64>,
     /// The chair is held from earlier cycles: the arm finishes the approach alone.
     pub hold_chair: bool,
+    /// Whether the arm may begin to finish the approach alone this cycle (the generalized
+    /// method allows it only once two distance cues agree that the goal is that near).
+    pub arm_finish_allowed: bool,
 }
 
 /// The paddles close this fraction of the goal's height above its centre (the grasp plan
@@ -340,7 +343,8 @@ pub fn approach_step(
     let within_reach = wrist_within_reach(&frames, &goal, toward, p.arm_finish_reach_m);
     let line_up = line_offset_m.filter(|o| o.abs() <= LINE_UP_MAX_M);
     let arm_finish = input.hold_chair
-        || (z <= p.arm_finish_m
+        || (input.arm_finish_allowed
+            && z <= p.arm_finish_m
             && within_reach
             && (blocked || line_up.is_some_and(|o| o.abs() > LINE_TOLERANCE_M)));
     let (heading, chosen_clearance) = match steering {

@@ -22,12 +22,19 @@ const IR_WEIGHT: f64 = 0.6;
 /// Low-pass factor applied to successive estimates (0 = frozen, 1 = no filtering).
 const SMOOTHING: f64 = 0.5;
 
+/// The grasp may begin only while no trusted cue reads farther than this (m): beyond it the
+/// gripper is not near the goal whatever another cue says.
+pub const TRUSTED_FAR_M: f64 = 0.6;
+
 /// Running distance estimate (m).
 #[derive(Debug, Clone)]
 pub struct DistanceEstimator {
     mode: DistanceMode,
     ir: IrSensorModel,
     estimate_m: Option<f64>,
+    /// The latest IR distance within the sensor's range (m) and the latest visual one (m),
+    /// each `None` when the latest reading had none.
+    cues: (Option<f64>, Option<f64>),
 }
 
 impl DistanceEstimator {
@@ -37,6 +44,7 @@ impl DistanceEstimator {
             mode,
             ir,
             estimate_m: None,
+            cues: (None, None),
         }
     }
 
@@ -48,6 +56,32 @@ impl DistanceEstimator {
     /// Forgets the estimate (after a re-selection).
     pub fn reset(&mut self) {
         self.estimate_m = None;
+        self.cues = (None, None);
+    }
+
+    /// Whether the gripper may be taken to be within `threshold_m` of the goal. The thesis
+    /// (`IrOnly`) trusts its one estimate. `Fused` needs two independent cues: the estimate
+    /// below `threshold_m`, the IR reading within its range and below `threshold_m` widened by
+    /// the fusion's tolerance, and the apparent size no farther than that or
+    /// [`TRUSTED_FAR_M`], whichever is larger. One over-grown CamShift window once read as
+    /// 0.3 m with the goal 3 m away and the IR reading nothing; with this rule that cannot start
+    /// the grasp. (The apparent size is not required to agree closely: a track that covers
+    /// part of the face reads farther than the IR, as the kitchen's cereal box did at 0.47 m
+    /// against the IR's 0.27 m.)
+    pub fn near(&self, threshold_m: f64) -> bool {
+        let Some(z) = self.estimate_m else {
+            return false;
+        };
+        match self.mode {
+            DistanceMode::IrOnly => z < threshold_m,
+            DistanceMode::Fused => {
+                let (Some(ir), Some(vis)) = self.cues else {
+                    return false;
+                };
+                let widened = threshold_m * (1.0 + MAX_DISAGREEMENT);
+                z < threshold_m && ir < widened && vis <= widened.max(TRUSTED_FAR_M)
+            }
+        }
     }
 
     /// Updates with the gripper IR output (V) and an optional visual distance (m, from the
@@ -55,7 +89,11 @@ impl DistanceEstimator {
     pub fn update(&mut self, ir_volts: f64, visual_m: Option<f64>) -> Option<f64> {
         let raw = match self.mode {
             DistanceMode::IrOnly => thesis_approach_distance_m(ir_volts),
-            DistanceMode::Fused => fuse(self.ir.distance_m(ir_volts), visual_m),
+            DistanceMode::Fused => {
+                let ir = self.ir.distance_m(ir_volts);
+                self.cues = (ir, visual_m.or(self.cues.1));
+                fuse(ir, visual_m)
+            }
         };
         self.estimate_m = match (self.estimate_m, raw) {
             (Some(old), Some(new)) => Some(old + SMOOTHING * (new - old)),

@@ -10,6 +10,7 @@ use super::approach::{approach_step, camera_in_tool, ApproachInput, ApproachPara
 use super::cartesian::{move_tool_toward, CartesianGains};
 use super::distance::{distance_from_ellipse, DistanceEstimator, DistanceMode};
 use super::elbow::elbow_lift_rates;
+use super::method::Method;
 use super::obstacle_map::{MapParams, ObstacleMap};
 use super::odometry::Odometry;
 use super::operator::Prompt;
@@ -22,8 +23,8 @@ use crate::model::{CameraIntrinsics, RobotModel};
 use crate::trial::report::{VelocityRow, WeightsRow};
 use crate::vision::homography_pose::goal_view_yaw;
 use crate::vision::{
-    camera_twist_to_tool, match_goal, CamShiftTracker, GoalImage, IbvsController, IbvsOutput,
-    PixelRect, TrackUpdate,
+    camera_twist_to_tool, match_goal, CamShiftTracker, ColourModel, GoalImage, IbvsController,
+    IbvsOutput, PixelRect, TrackUpdate,
 };
 
 /// Why the task halted.
@@ -106,6 +107,8 @@ pub struct TaskConfig {
     pub distance_mode: DistanceMode,
     /// Approach tuning.
     pub approach: ApproachParams,
+    /// The thesis's method or the generalized one.
+    pub method: Method,
 }
 
 /// Lift height above the grasp (m).
@@ -168,6 +171,12 @@ const SIFT_EARLY_S: f64 = 0.01;
 /// under it, and CamShift grew onto the table (its ellipse 100 x 250 px, the apparent-size
 /// cue 0.23 m, the grasp begun at once) in 3 of 8 trials of the obstacle scene.
 const SELECT_HALF_PX: u32 = 5;
+/// The generalized method halts for a re-selection when the distance estimate has been within
+/// `CUES_APART_FACTOR` times the grasp distance this long (s) while the IR and the apparent size
+/// disagree: the track has most likely spread onto something else.
+const CUES_APART_S: f64 = 4.0;
+/// See `CUES_APART_S`.
+const CUES_APART_FACTOR: f64 = 1.5;
 
 /// Which frames the grasp phase runs SIFT on: the first one of the phase, then the first one
 /// stamped `SIFT_PERIOD_S` or more after the previous SIFT frame (less `SIFT_EARLY_S`). With the
@@ -263,6 +272,9 @@ pub struct TaskMachine {
     lift_best: (f64, f64),
     weights: Vec<WeightsRow>,
     velocities: Vec<VelocityRow>,
+    /// Since when (s) the distance estimate has been near the grasp distance while the cues
+    /// disagree (the generalized method halts after `CUES_APART_S`).
+    cues_apart_since: Option<f64>,
 }
 
 /// Intrinsics scaled from the native resolution to a frame's.
@@ -348,6 +360,7 @@ impl TaskMachine {
             lift_best: (f64::INFINITY, 0.0),
             weights: Vec::new(),
             velocities: Vec::new(),
+            cues_apart_since: None,
         })
     }
 
@@ -414,8 +427,13 @@ impl TaskMachine {
 
     /// The operator clicked `(u, v)` in `frame`: start tracking and approach.
     pub fn select(&mut self, frame: &CameraFrame, click: (f64, f64)) -> Result<(), String> {
-        let tracker = CamShiftTracker::select(frame, click.0, click.1, SELECT_HALF_PX)
+        let colour = match self.config.method {
+            Method::Thesis => ColourModel::Hue,
+            Method::Generalized => ColourModel::HueSaturationBackground,
+        };
+        let tracker = CamShiftTracker::select_with(frame, click.0, click.1, SELECT_HALF_PX, colour)
             .map_err(|e| e.to_string())?;
+        self.cues_apart_since = None;
         self.tracker = Some(tracker);
         self.centroid_px = Some([click.0, click.1]);
         self.distance.reset();
@@ -586,6 +604,10 @@ impl TaskMachine {
                 .approach_yaw_rad
                 .map(|yaw| yaw - self.odometry.pose().yaw_rad),
             hold_chair: self.hold_chair,
+            arm_finish_allowed: match self.config.method {
+                Method::Thesis => true,
+                Method::Generalized => self.distance.near(self.config.approach.arm_finish_m),
+            },
         };
         let Some(out) = approach_step(model, &input, &self.config.approach) else {
             return Command::stop();
@@ -609,9 +631,33 @@ impl TaskMachine {
             .get_or_insert(self.odometry.pose().yaw_rad + out.goal_heading_rad);
         // The grasp takes over at the threshold distance with the goal centred, and, while the
         // arm is lining the tool up on the approach line, only once it is on it.
-        if z < self.config.approach.grasp_distance_m && centred && out.on_line {
+        let grasp_m = self.config.approach.grasp_distance_m;
+        let near = match self.config.method {
+            Method::Thesis => z < grasp_m,
+            Method::Generalized => self.distance.near(grasp_m),
+        };
+        if near && centred && out.on_line {
             self.begin_grasp(obs.t_s);
             return Command::stop();
+        }
+        if self.config.method == Method::Generalized {
+            let apart =
+                z < CUES_APART_FACTOR * grasp_m && !self.distance.near(CUES_APART_FACTOR * grasp_m);
+            let since = if apart {
+                *self.cues_apart_since.get_or_insert(obs.t_s)
+            } else {
+                self.cues_apart_since = None;
+                obs.t_s
+            };
+            if obs.t_s - since > CUES_APART_S {
+                self.enter(
+                    obs.t_s,
+                    Phase::Halted(HaltReason::TargetLost(format!(
+                        "distance cues disagree near the goal for {CUES_APART_S} s (estimate {z:.2} m)"
+                    ))),
+                );
+                return Command::stop();
+            }
         }
         self.hold_chair |= out.arm_finish;
         match out.steering {

@@ -79,9 +79,14 @@ pub fn start_hil(
     let goal_start = rig
         .with_world(|w, _| w.object_pose(&goal.id))
         .ok_or(TrialError::NoGoal)?;
-    let setup = prepare(model, scenario, goal_start, opts.distance_mode, |pose| {
-        rig.render_at(pose)
-    })?;
+    let setup = prepare(
+        model,
+        scenario,
+        goal_start,
+        opts.distance_mode,
+        opts.method,
+        |pose| rig.render_at(pose),
+    )?;
     let backend = HardwareBackend::connect(model.clone(), rig.config_for(hw))?;
     let limits = LimiterConfig {
         control_period_s: hw.control.period_s,

@@ -14,6 +14,7 @@ use crate::backend::sim::{CameraConfig, CameraRig, SimBackend, SimWorld, CONTROL
 use crate::backend::{Backend, BackendError, CameraFrame, Command, Limiter, LimiterConfig};
 use crate::control::approach::ApproachParams;
 use crate::control::distance::DistanceMode;
+use crate::control::method::Method;
 use crate::control::operator::{jog_command, Operator};
 use crate::control::task::{scaled_intrinsics, HaltReason, Phase, TaskConfig, TaskMachine};
 use crate::model::RobotModel;
@@ -35,6 +36,8 @@ pub struct TrialOptions {
     pub max_time_s: f64,
     /// Selections the operator makes at most (the first plus re-selections after halts).
     pub max_selections: u32,
+    /// The controller's method.
+    pub method: Method,
 }
 
 impl TrialOptions {
@@ -47,6 +50,7 @@ impl TrialOptions {
             stereo: None,
             max_time_s: 300.0,
             max_selections: 4,
+            method: Method::Generalized,
         }
     }
 }
@@ -172,6 +176,7 @@ pub fn prepare(
     scenario: Scenario,
     goal_start: Isometry3<f64>,
     distance_mode: DistanceMode,
+    method: Method,
     render: impl FnOnce(&Isometry3<f64>) -> Result<CameraFrame, BackendError>,
 ) -> Result<TrialSetup, TrialError> {
     let goal = scenario.goal().ok_or(TrialError::NoGoal)?.clone();
@@ -189,6 +194,7 @@ pub fn prepare(
         delivery_in_chair_m: Vector3::from(scenario.delivery.position_m),
         distance_mode,
         approach: ApproachParams::default(),
+        method,
     };
     let task = TaskMachine::new(model, config)
         .ok_or_else(|| TrialError::Enroll("no gripper IR".into()))?;
@@ -245,14 +251,21 @@ pub fn run_trial_on(
         .world()
         .object_pose(&goal.id)
         .ok_or(TrialError::NoGoal)?;
-    let setup = prepare(model, scenario, goal_start, opts.distance_mode, |pose| {
-        sim.render_at(pose).unwrap_or_else(|| {
-            Err(BackendError::Device {
-                device: "camera".into(),
-                message: "no camera".into(),
+    let setup = prepare(
+        model,
+        scenario,
+        goal_start,
+        opts.distance_mode,
+        opts.method,
+        |pose| {
+            sim.render_at(pose).unwrap_or_else(|| {
+                Err(BackendError::Device {
+                    device: "camera".into(),
+                    message: "no camera".into(),
+                })
             })
-        })
-    })?;
+        },
+    )?;
     let mut plant = SimPlant {
         robot: Limiter::new(sim, LimiterConfig::default()),
     };

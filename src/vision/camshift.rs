@@ -8,6 +8,7 @@
 //! the user must select the object again ([`CamShiftTracker::select`]).
 
 use opencv::core::{self, Mat, MatTraitConst, Rect, RotatedRect, Scalar, TermCriteria, Vector};
+use opencv::prelude::{MatTraitConstManual, MatTraitManual};
 use opencv::{imgproc, video};
 
 use super::image::frame_to_mat;
@@ -90,11 +91,46 @@ pub enum TrackUpdate {
     Lost(LostReason),
 }
 
+/// Saturation histogram bins of [`ColourModel::HueSaturationBackground`].
+pub const SATURATION_BINS: i32 = 8;
+
+/// The colour model CamShift back-projects.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ColourModel {
+    /// The thesis (Appendix A): a 16-bin hue histogram of the selection.
+    Hue,
+    /// A 16 x 8 hue-saturation histogram of the selection, each bin weighted down by how
+    /// common its colour is in the whole selection frame (the background-weighted histogram of
+    /// Comaniciu, Ramesh and Meer 2003, "Kernel-based object tracking", eq. 27: weight
+    /// `min(b* / b_u, 1)`, `b*` the smallest non-zero background bin). A label colour that the
+    /// table, the walls or a tinted light also give is then barely tracked, and the window no
+    /// longer spreads over them.
+    #[default]
+    HueSaturationBackground,
+}
+
+impl ColourModel {
+    /// The HSV channels, bin counts and ranges of the histogram.
+    fn layout(self) -> (Vec<i32>, Vec<i32>, Vec<f32>) {
+        match self {
+            ColourModel::Hue => (vec![0], vec![HUE_BINS], vec![0.0, HUE_RANGE_MAX]),
+            ColourModel::HueSaturationBackground => (
+                vec![0, 1],
+                vec![HUE_BINS, SATURATION_BINS],
+                vec![0.0, HUE_RANGE_MAX, 0.0, 256.0],
+            ),
+        }
+    }
+}
+
 /// A CamShift tracker of one selected object.
 #[derive(Debug)]
 pub struct CamShiftTracker {
-    /// Normalised hue histogram (`HUE_BINS` x 1, `CV_32F`, max 255).
+    /// Normalised colour histogram (`CV_32F`, max 255) in the layout of `model`.
     hist: Mat,
+    /// The colour model of `hist`.
+    model: ColourModel,
     /// Current search window (frame px).
     window: Rect,
     /// Centroid of the last successful update.
@@ -103,10 +139,50 @@ pub struct CamShiftTracker {
     lost: Option<LostReason>,
 }
 
-/// HSV image, the hue plane and the saturation/value mask of an RGB frame.
+/// HSV image and the saturation/value mask of an RGB frame.
 struct HsvPlanes {
-    hue: Mat,
+    hsv: Mat,
     mask: Mat,
+}
+
+/// The histogram of `hsv` under `mask` in the layout of `model` (`CV_32F`).
+fn histogram(hsv: &Mat, mask: &Mat, model: ColourModel) -> Result<Mat, VisionError> {
+    let (channels, bins, ranges) = model.layout();
+    let mut images: Vector<Mat> = Vector::new();
+    images.push(hsv.try_clone()?);
+    let mut hist = Mat::default();
+    imgproc::calc_hist(
+        &images,
+        &Vector::from_slice(&channels),
+        mask,
+        &mut hist,
+        &Vector::from_slice(&bins),
+        &Vector::from_slice(&ranges),
+        false,
+    )?;
+    Ok(hist)
+}
+
+/// Eq. 27 of Comaniciu et al. (2003): `target` (the selection's histogram) with each bin
+/// multiplied by `min(b* / b_u, 1)`, where `b_u` is `background`'s bin and `b*` its smallest
+/// non-zero bin. Bins empty in the background keep their weight 1.
+fn background_weighted(target: &Mat, background: &Mat) -> Result<Mat, VisionError> {
+    let mut bg = Mat::default();
+    background.convert_to(&mut bg, core::CV_32F, 1.0, 0.0)?;
+    let bg_bins = bg.data_typed::<f32>()?;
+    let b_star = bg_bins
+        .iter()
+        .copied()
+        .filter(|&b| b > 0.0)
+        .fold(f32::INFINITY, f32::min);
+    let mut out = Mat::default();
+    target.convert_to(&mut out, core::CV_32F, 1.0, 0.0)?;
+    for (t, &b) in out.data_typed_mut::<f32>()?.iter_mut().zip(bg_bins) {
+        if b > 0.0 {
+            *t *= (b_star / b).min(1.0);
+        }
+    }
+    Ok(out)
 }
 
 /// Converts the frame to HSV and returns the hue plane and the mask of pixels with saturation
@@ -127,9 +203,7 @@ fn hsv_planes(frame: &CameraFrame) -> Result<HsvPlanes, VisionError> {
         ),
         &mut mask,
     )?;
-    let mut hue = Mat::default();
-    core::extract_channel(&hsv, &mut hue, 0)?;
-    Ok(HsvPlanes { hue, mask })
+    Ok(HsvPlanes { hsv, mask })
 }
 
 impl CamShiftTracker {
@@ -142,6 +216,17 @@ impl CamShiftTracker {
         click_u: f64,
         click_v: f64,
         window_half_px: u32,
+    ) -> Result<CamShiftTracker, VisionError> {
+        Self::select_with(frame, click_u, click_v, window_half_px, ColourModel::Hue)
+    }
+
+    /// [`CamShiftTracker::select`] with the colour model `model`.
+    pub fn select_with(
+        frame: &CameraFrame,
+        click_u: f64,
+        click_v: f64,
+        window_half_px: u32,
+        model: ColourModel,
     ) -> Result<CamShiftTracker, VisionError> {
         let planes = hsv_planes(frame)?;
         let bad = || VisionError::BadSelection {
@@ -172,20 +257,13 @@ impl CamShiftTracker {
         let to_i32 = |x: i64| i32::try_from(x).map_err(|_| bad());
         let selection = Rect::new(to_i32(u0)?, to_i32(v0)?, to_i32(u1 - u0)?, to_i32(v1 - v0)?);
 
-        let hue_roi = Mat::roi(&planes.hue, selection)?.try_clone()?;
+        let hsv_roi = Mat::roi(&planes.hsv, selection)?.try_clone()?;
         let mask_roi = Mat::roi(&planes.mask, selection)?.try_clone()?;
-        let mut images: Vector<Mat> = Vector::new();
-        images.push(hue_roi);
-        let mut hist = Mat::default();
-        imgproc::calc_hist(
-            &images,
-            &Vector::from_slice(&[0]),
-            &mask_roi,
-            &mut hist,
-            &Vector::from_slice(&[HUE_BINS]),
-            &Vector::from_slice(&[0.0, HUE_RANGE_MAX]),
-            false,
-        )?;
+        let mut hist = histogram(&hsv_roi, &mask_roi, model)?;
+        if model == ColourModel::HueSaturationBackground {
+            let background = histogram(&planes.hsv, &planes.mask, model)?;
+            hist = background_weighted(&hist, &background)?;
+        }
         let mut max_val = 0.0;
         core::min_max_loc(
             &hist,
@@ -203,7 +281,7 @@ impl CamShiftTracker {
         hist.convert_to(&mut scaled, core::CV_32F, 255.0 / max_val, 0.0)?;
         // Grow the small selection window over the object on the selection frame itself, so
         // that the first update starts from the object's extent and centroid.
-        let masked = back_projection(&scaled, planes)?;
+        let masked = back_projection(&scaled, model, planes)?;
         let mut window = selection;
         let mut centroid = None;
         for _ in 0..SELECT_SETTLE_PASSES {
@@ -218,6 +296,7 @@ impl CamShiftTracker {
         }
         Ok(CamShiftTracker {
             hist: scaled,
+            model,
             window,
             last_centroid_px: centroid,
             lost: None,
@@ -264,7 +343,7 @@ impl CamShiftTracker {
 
     /// One CamShift step; the outer error is an OpenCV or frame failure.
     fn track(&mut self, frame: &CameraFrame) -> Result<Result<Track, LostReason>, VisionError> {
-        let masked = back_projection(&self.hist, hsv_planes(frame)?)?;
+        let masked = back_projection(&self.hist, self.model, hsv_planes(frame)?)?;
         let (rr, window) = match camshift_step(&masked, self.window)? {
             Ok(r) => r,
             Err(reason) => return Ok(Err(reason)),
@@ -283,17 +362,18 @@ impl CamShiftTracker {
 
 /// Back-projection of the hue histogram onto the frame, masked by saturation/value
 /// (Appendix A: `cvCalcBackProject` then `cvAnd` with the mask).
-fn back_projection(hist: &Mat, planes: HsvPlanes) -> Result<Mat, VisionError> {
+fn back_projection(hist: &Mat, model: ColourModel, planes: HsvPlanes) -> Result<Mat, VisionError> {
     let mut back = Mat::default();
+    let (channels, _, ranges) = model.layout();
     // A single `Mat` passed as an array of arrays would be split into its rows.
     let mut images: Vector<Mat> = Vector::new();
-    images.push(planes.hue);
+    images.push(planes.hsv);
     imgproc::calc_back_project(
         &images,
-        &Vector::from_slice(&[0]),
+        &Vector::from_slice(&channels),
         hist,
         &mut back,
-        &Vector::from_slice(&[0.0, HUE_RANGE_MAX]),
+        &Vector::from_slice(&ranges),
         1.0,
     )?;
     let mut masked = Mat::default();

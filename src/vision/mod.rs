@@ -16,7 +16,7 @@ pub mod ibvs;
 pub mod image;
 pub mod matcher;
 
-pub use camshift::{CamShiftTracker, LostReason, Track, TrackEllipse, TrackUpdate};
+pub use camshift::{CamShiftTracker, ColourModel, LostReason, Track, TrackEllipse, TrackUpdate};
 pub use disparity::{
     depth_from_disparity, disparity_map, stereo_zone_distances, zone_distances, zone_points,
     DisparityMap, StereoRig, ZoneConfig,
