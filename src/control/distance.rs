@@ -53,6 +53,11 @@ impl DistanceEstimator {
         self.estimate_m
     }
 
+    /// The gripper IR output (V) as a distance within the sensor's range (m), `None` beyond it.
+    pub fn ir_distance_m(&self, ir_volts: f64) -> Option<f64> {
+        self.ir.distance_m(ir_volts)
+    }
+
     /// Forgets the estimate (after a re-selection).
     pub fn reset(&mut self) {
         self.estimate_m = None;

@@ -6,7 +6,10 @@ use std::collections::VecDeque;
 
 use nalgebra::{Isometry3, Translation3, Vector3};
 
-use super::approach::{approach_step, camera_in_tool, ApproachInput, ApproachParams};
+use super::approach::{
+    approach_step, camera_in_tool, centroid_row_for_grasp_height, level_correction, ApproachInput,
+    ApproachParams,
+};
 use super::cartesian::{move_tool_toward, CartesianGains};
 use super::distance::{distance_from_ellipse, DistanceEstimator, DistanceMode};
 use super::elbow::elbow_lift_rates;
@@ -177,6 +180,19 @@ const SELECT_HALF_PX: u32 = 5;
 const CUES_APART_S: f64 = 4.0;
 /// See `CUES_APART_S`.
 const CUES_APART_FACTOR: f64 = 1.5;
+/// The generalized method's grasp falls back from SIFT to the region servo after this long
+/// without enough matches (s); the thesis halts with `NoFeatures` after `NO_FEATURES_TIMEOUT_S`.
+const REGION_FALLBACK_S: f64 = 1.0;
+/// Region servo gain on the image error and the IR depth error (1/s).
+const REGION_GAIN_PER_S: f64 = 0.6;
+/// Region servo speed limit (m/s).
+const REGION_MAX_SPEED_M_S: f64 = 0.04;
+/// The region servo has arrived when the IR depth is within this of the grasp depth (m) ...
+const REGION_DEPTH_TOLERANCE_M: f64 = 0.01;
+/// ... and the centroid within this fraction of the image width of its target ...
+const REGION_IMAGE_TOLERANCE: f64 = 0.03;
+/// ... for this many control cycles in a row.
+const REGION_SETTLED_CYCLES: u32 = 5;
 
 /// Which frames the grasp phase runs SIFT on: the first one of the phase, then the first one
 /// stamped `SIFT_PERIOD_S` or more after the previous SIFT frame (less `SIFT_EARLY_S`). With the
@@ -272,6 +288,11 @@ pub struct TaskMachine {
     lift_best: (f64, f64),
     weights: Vec<WeightsRow>,
     velocities: Vec<VelocityRow>,
+    /// The generalized method's grasp servoes on the CamShift region and the gripper IR since
+    /// SIFT found too few matches for `REGION_FALLBACK_S` (see `region_grasp`).
+    region_grasp: bool,
+    /// Region-servo cycles in a row within its tolerances.
+    region_settled: u32,
     /// Since when (s) the distance estimate has been near the grasp distance while the cues
     /// disagree (the generalized method halts after `CUES_APART_S`).
     cues_apart_since: Option<f64>,
@@ -361,6 +382,8 @@ impl TaskMachine {
             weights: Vec::new(),
             velocities: Vec::new(),
             cues_apart_since: None,
+            region_grasp: false,
+            region_settled: 0,
         })
     }
 
@@ -407,7 +430,7 @@ impl TaskMachine {
     pub fn wants_frame(&self, next_t_s: f64) -> bool {
         match self.phase {
             Phase::AwaitSelection | Phase::Halted(_) | Phase::Approach => true,
-            Phase::Grasp => self.sift.due(next_t_s),
+            Phase::Grasp => self.region_grasp || self.sift.due(next_t_s),
             Phase::Close | Phase::Lift | Phase::Deliver | Phase::Done => false,
         }
     }
@@ -449,6 +472,8 @@ impl TaskMachine {
     pub fn begin_grasp(&mut self, t_s: f64) {
         self.ibvs.reset();
         self.view_yaws.clear();
+        self.region_grasp = false;
+        self.region_settled = 0;
         self.pre_grasp = true;
         self.last_match_t = t_s;
         self.sift = SiftCadence::starting(t_s);
@@ -692,6 +717,15 @@ impl TaskMachine {
     }
 
     fn grasp(&mut self, model: &RobotModel, obs: &Observation) -> Command {
+        let fallback = self.config.method == Method::Generalized
+            && (self.region_grasp || obs.t_s - self.last_match_t > REGION_FALLBACK_S);
+        if fallback {
+            if !self.region_grasp {
+                tracing::info!(t_s = obs.t_s, "grasp: too few SIFT matches, servoing on the CamShift region and the gripper IR");
+                self.region_grasp = true;
+            }
+            return self.region_servo(model, obs);
+        }
         let frame = obs.camera.as_ref().filter(|f| self.sift.take(f.t_s));
         if let Some(frame) = frame {
             match match_goal(&self.config.goal, frame, self.last_match_region) {
@@ -732,6 +766,95 @@ impl TaskMachine {
         let elbow = elbow_lift_rates(&model.arm, &obs.arm_q_rad);
         Command {
             arm_rates_rad_s: std::array::from_fn(|i| sol.rates[i] + elbow[i]),
+            gripper: GripperCommand::Open,
+            ..Command::stop()
+        }
+    }
+
+    /// The generalized method's grasp without SIFT: 2-D visual servoing on the CamShift
+    /// centroid (the approach's technique, thesis eq. 3.2, continued) to the image point where
+    /// the tool is at the grasp height, and the gripper IR's distance to the face servoed to
+    /// the grasp depth along the optical axis (the camera and the IR sensor sit at the same depth
+    /// on the last link). Enters Close once both have held within tolerance for
+    /// `REGION_SETTLED_CYCLES` cycles; halts `TargetLost` when CamShift loses the goal.
+    fn region_servo(&mut self, model: &RobotModel, obs: &Observation) -> Command {
+        if let (Some(frame), Some(tracker)) = (&obs.camera, self.tracker.as_mut()) {
+            match tracker.update(frame) {
+                TrackUpdate::Tracked(track) => self.centroid_px = Some(track.centroid_px),
+                TrackUpdate::Lost(reason) => {
+                    self.enter(
+                        obs.t_s,
+                        Phase::Halted(HaltReason::TargetLost(format!("region grasp: {reason:?}"))),
+                    );
+                    return Command::stop();
+                }
+            }
+        }
+        let hold = Command {
+            gripper: GripperCommand::Open,
+            ..Command::stop()
+        };
+        let (Some(c), Some(k), Some(cam)) = (
+            self.centroid_px,
+            self.frame_intrinsics,
+            camera_in_tool(model),
+        ) else {
+            return hold;
+        };
+        let volts = self.gripper_volts(obs);
+        let Some(d) = self.distance.ir_distance_m(volts) else {
+            // Nothing in the IR's range: hold rather than move blind.
+            self.region_settled = 0;
+            return hold;
+        };
+        let depth = self.config.grasp_depth_m;
+        let v_target =
+            centroid_row_for_grasp_height(&k, -cam.translation.y, self.config.goal_height_m, d);
+        let (eu, ev) = ((c[0] - k.cx_px) / k.fx_px, (c[1] - v_target) / k.fy_px);
+        let limit = |v: f64| v.clamp(-REGION_MAX_SPEED_M_S, REGION_MAX_SPEED_M_S);
+        let twist_camera = [
+            limit(REGION_GAIN_PER_S * eu * d),
+            limit(REGION_GAIN_PER_S * ev * d),
+            limit(REGION_GAIN_PER_S * (d - depth)),
+            0.0,
+            0.0,
+            0.0,
+        ];
+        let within = (d - depth).abs() < REGION_DEPTH_TOLERANCE_M
+            && eu.hypot(ev) * k.fx_px < REGION_IMAGE_TOLERANCE * f64::from(k.width_px);
+        self.region_settled = if within { self.region_settled + 1 } else { 0 };
+        tracing::debug!(
+            t_s = obs.t_s,
+            ir_m = d,
+            depth_m = depth,
+            eu,
+            ev,
+            "region grasp"
+        );
+        if self.region_settled >= REGION_SETTLED_CYCLES {
+            self.enter(obs.t_s, Phase::Close);
+            self.last_opening_m = f64::INFINITY;
+            return Command {
+                gripper: GripperCommand::Close,
+                ..Command::stop()
+            };
+        }
+        let t = camera_twist_to_tool(twist_camera, &cam);
+        let tool = tool_pose(&model.arm, &obs.arm_q_rad);
+        let v = tool.rotation * Vector3::new(t[0], t[1], t[2]);
+        let w =
+            level_correction(&tool.rotation, 1.0) + tool.rotation * Vector3::new(t[3], t[4], t[5]);
+        let twist = Twist::new(v.x, v.y, v.z, w.x, w.y, w.z);
+        self.log_twist(obs.t_s, &twist);
+        let sol = solve_wln(
+            model,
+            &obs.arm_q_rad,
+            &twist,
+            &UserWeights::arm_only(),
+            &SrParams::default(),
+        );
+        Command {
+            arm_rates_rad_s: std::array::from_fn(|i| sol.rates[i]),
             gripper: GripperCommand::Open,
             ..Command::stop()
         }
