@@ -1,19 +1,17 @@
 //! The GPU: adapter choice, device, the render pipelines (colour and depth, or colour only;
 //! textured or flat), texture uploads and drawing.
 
-use std::future::Future;
-use std::pin::pin;
 use std::sync::Arc;
-use std::task::{Context, Poll, Waker};
 
 use image::RgbaImage;
 use nalgebra::{Isometry3, Point3};
 use wgpu::util::DeviceExt;
 
 use super::camera::{finite_pose, isometry_matrix, outside_view, pixel_intrinsics, projection};
+use super::drawable::{Anchor, RenderScene};
 use super::readback::Targets;
-use super::scene::{Anchor, RenderScene};
 use super::texture::mip_chain;
+use super::wgpu_util::{block_on, check, COLOR_FORMAT, DEPTH_OUT_FORMAT, ZBUF_FORMAT};
 use super::{CameraView, Light, RenderError, RenderedFrame};
 
 /// At most this many scenario lights are used (the first ones); the rest are ignored.
@@ -23,12 +21,6 @@ const AMBIENT: f32 = 0.15;
 /// Diffuse (Lambert) gain of a light of intensity 1.
 const DIFFUSE_GAIN: f64 = 0.55;
 
-/// Colour target format: sRGB-encoded bytes, the shader writes linear colour.
-pub(super) const COLOR_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8UnormSrgb;
-/// Target holding the optical-frame depth z (m) written by the fragment shader.
-pub(super) const DEPTH_OUT_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::R32Float;
-/// The depth buffer of the depth test.
-pub(super) const ZBUF_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
 /// Bytes of the per-frame uniform: projection, 4 light positions, 4 light colours, ambient.
 const FRAME_UNIFORM_BYTES: u64 = (16 + 4 * 4 + 4 * 4 + 4) * 4;
 /// Bytes of the per-draw uniform: model-view matrix, colour, parameters.
@@ -577,17 +569,6 @@ fn build_pipeline(device: &wgpu::Device) -> Built {
     }
 }
 
-/// Pops an error scope, turning a captured wgpu error into a [`RenderError::Gpu`].
-pub(super) fn check(scope: wgpu::ErrorScopeGuard, stage: &'static str) -> Result<(), RenderError> {
-    match block_on(scope.pop()) {
-        None => Ok(()),
-        Some(e) => Err(RenderError::Gpu {
-            stage,
-            message: e.to_string(),
-        }),
-    }
-}
-
 /// Adapter preference within one backend: lower is better (discrete GPU first, CPU last).
 fn adapter_rank(info: &wgpu::AdapterInfo) -> u8 {
     match info.device_type {
@@ -610,19 +591,6 @@ fn describe(info: &wgpu::AdapterInfo) -> String {
 /// f32s as native-endian bytes.
 fn floats(v: &[f32]) -> Vec<u8> {
     v.iter().flat_map(|x| x.to_ne_bytes()).collect()
-}
-
-/// Drives a future to completion on this thread. wgpu's native futures are ready at once or
-/// after a device poll, so a no-op waker and a yielding loop suffice.
-pub(super) fn block_on<F: Future>(future: F) -> F::Output {
-    let mut future = pin!(future);
-    let mut cx = Context::from_waker(Waker::noop());
-    loop {
-        if let Poll::Ready(out) = future.as_mut().poll(&mut cx) {
-            return out;
-        }
-        std::thread::yield_now();
-    }
 }
 
 #[cfg(test)]

@@ -5,7 +5,7 @@ use std::sync::mpsc;
 
 use image::{ImageBuffer, ImageFormat, Luma, RgbImage};
 
-use super::gpu::{check, COLOR_FORMAT, DEPTH_OUT_FORMAT, ZBUF_FORMAT};
+use super::wgpu_util::{check, COLOR_FORMAT, DEPTH_OUT_FORMAT, ZBUF_FORMAT};
 use super::{RenderError, RenderedFrame};
 
 /// Both read-back targets have 4 bytes a pixel (RGBA8 and R32Float).
