@@ -1,7 +1,8 @@
 //! Camera pixel formats to RGB: JPEG (MJPEG streams and V4L2's MJPG mode) through the `image`
-//! crate, and V4L2's packed YUYV 4:2:2 through OpenCV.
+//! crate, and V4L2's packed YUYV 4:2:2 through OpenCV; and the resize of a camera's native
+//! frames to the configured size.
 
-use opencv::core::{Mat, Vec2b};
+use opencv::core::{Mat, Size, Vec2b, Vec3b};
 use opencv::imgproc;
 use opencv::prelude::*;
 
@@ -29,6 +30,42 @@ pub fn yuyv_to_rgb(width_px: u32, height_px: u32, yuyv: &[u8]) -> Result<Vec<u8>
     imgproc::cvt_color_def(&packed, &mut rgb, imgproc::COLOR_YUV2RGB_YUYV)
         .map_err(|e| e.message)?;
     rgb.data_bytes().map(<[u8]>::to_vec).map_err(|e| e.message)
+}
+
+/// Resizes a row-major RGB8 image of `width_px` x `height_px` to `to` (width, height) px by
+/// area averaging (OpenCV's `INTER_AREA`).
+pub fn resize_rgb(
+    width_px: u32,
+    height_px: u32,
+    rgb: &[u8],
+    to: (u32, u32),
+) -> Result<Vec<u8>, String> {
+    let need = width_px as usize * height_px as usize * 3;
+    let dims = [width_px, height_px, to.0, to.1].map(|d| i32::try_from(d).unwrap_or(0));
+    if rgb.len() != need || dims.contains(&0) {
+        return Err(format!(
+            "RGB frame of {} bytes for {width_px}x{height_px} (needs {need} bytes) resized to {}x{}",
+            rgb.len(),
+            to.0,
+            to.1
+        ));
+    }
+    let [w, h, to_w, to_h] = dims;
+    let src = Mat::new_rows_cols_with_bytes::<Vec3b>(h, w, rgb).map_err(|e| e.message)?;
+    let mut resized = Mat::default();
+    imgproc::resize(
+        &src,
+        &mut resized,
+        Size::new(to_w, to_h),
+        0.0,
+        0.0,
+        imgproc::INTER_AREA,
+    )
+    .map_err(|e| e.message)?;
+    resized
+        .data_bytes()
+        .map(<[u8]>::to_vec)
+        .map_err(|e| e.message)
 }
 
 #[cfg(test)]
@@ -64,5 +101,22 @@ mod tests {
         let rgb = yuyv_to_rgb(2, 1, &red).unwrap();
         assert!(rgb[0] > 240 && rgb[1] < 15 && rgb[2] < 15, "{rgb:?}");
         assert!(yuyv_to_rgb(4, 2, &grey).unwrap_err().contains("4x2"));
+    }
+
+    #[test]
+    fn a_resize_averages_areas_and_refuses_a_short_buffer() {
+        // 4x2: the left half black, the right half white -> 2x1: black, white.
+        let mut rgb = Vec::new();
+        for _row in 0..2 {
+            for x in 0..4 {
+                rgb.extend([if x < 2 { 0u8 } else { 255 }; 3]);
+            }
+        }
+        assert_eq!(
+            resize_rgb(4, 2, &rgb, (2, 1)).unwrap(),
+            [0, 0, 0, 255, 255, 255]
+        );
+        let err = resize_rgb(4, 2, &rgb[..3], (2, 1)).unwrap_err();
+        assert!(err.contains("4x2"), "{err}");
     }
 }

@@ -8,11 +8,8 @@ use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
-use opencv::core::{Mat, Size};
-use opencv::imgproc;
-
 use super::mjpeg_client::MjpegClient;
-use super::pixel_format::decode_jpeg;
+use super::pixel_format::{decode_jpeg, resize_rgb};
 use super::v4l2_camera::V4l2Camera;
 use crate::backend::CameraFrame;
 
@@ -262,22 +259,18 @@ impl Webcam {
     }
 
     fn to_frame(&self, native: NativeFrame, t_s: f64) -> Result<CameraFrame, String> {
-        let frame = CameraFrame {
-            t_s,
-            width_px: native.width_px,
-            height_px: native.height_px,
-            rgb: native.rgb,
-        };
         let (w, h) = (self.settings.width_px, self.settings.height_px);
-        if (frame.width_px, frame.height_px) == (w, h) {
-            return Ok(frame);
-        }
-        let mat = crate::vision::image::frame_to_mat(&frame).map_err(|e| e.to_string())?;
-        let mut resized = Mat::default();
-        let size = Size::new(w as i32, h as i32);
-        imgproc::resize(&mat, &mut resized, size, 0.0, 0.0, imgproc::INTER_AREA)
-            .map_err(|e| e.message)?;
-        crate::vision::image::mat_to_frame(&resized, t_s).map_err(|e| e.to_string())
+        let rgb = if (native.width_px, native.height_px) == (w, h) {
+            native.rgb
+        } else {
+            resize_rgb(native.width_px, native.height_px, &native.rgb, (w, h))?
+        };
+        Ok(CameraFrame {
+            t_s,
+            width_px: w,
+            height_px: h,
+            rgb,
+        })
     }
 }
 
