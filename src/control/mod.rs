@@ -6,6 +6,7 @@ pub mod approach;
 pub mod cartesian;
 pub mod distance;
 pub mod elbow;
+pub mod log;
 pub mod obstacle_map;
 pub mod odometry;
 pub mod operator;

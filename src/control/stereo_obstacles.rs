@@ -11,10 +11,9 @@
 use nalgebra::{Isometry3, Point3};
 
 use super::potential_field::Footprint;
-use super::task::scaled_intrinsics;
 use crate::backend::StereoFrame;
 use crate::kinematics::arm_frames;
-use crate::model::{CameraIntrinsics, RobotModel, ARM_DOF};
+use crate::model::{scaled_intrinsics, CameraIntrinsics, RobotModel, ARM_DOF};
 use crate::vision::{disparity_map, zone_points, StereoRig, VisionError, ZoneConfig};
 
 /// Heights above the floor the chair's body occupies (m): from above the floor's texture to

@@ -10,6 +10,7 @@ use super::approach::{approach_step, camera_in_tool, ApproachInput, ApproachPara
 use super::cartesian::{move_tool_toward, CartesianGains};
 use super::distance::{distance_from_ellipse, DistanceEstimator, DistanceMode};
 use super::elbow::elbow_lift_rates;
+use super::log::{VelocityRow, WeightsRow};
 use super::obstacle_map::{MapParams, ObstacleMap};
 use super::odometry::Odometry;
 use super::operator::Prompt;
@@ -18,8 +19,7 @@ use super::stereo_obstacles::StereoObstacles;
 use crate::backend::ir_model::IrSensorModel;
 use crate::backend::{CameraFrame, Command, GripperCommand, Observation};
 use crate::kinematics::{solve_wln, tool_pose, SrParams, Twist, UserWeights};
-use crate::model::{CameraIntrinsics, RobotModel};
-use crate::trial::report::{VelocityRow, WeightsRow};
+use crate::model::{scaled_intrinsics, CameraIntrinsics, RobotModel};
 use crate::vision::homography_pose::goal_view_yaw;
 use crate::vision::{
     camera_twist_to_tool, match_goal, CamShiftTracker, GoalImage, IbvsController, IbvsOutput,
@@ -263,25 +263,6 @@ pub struct TaskMachine {
     lift_best: (f64, f64),
     weights: Vec<WeightsRow>,
     velocities: Vec<VelocityRow>,
-}
-
-/// Intrinsics scaled from the native resolution to a frame's.
-pub fn scaled_intrinsics(
-    native: &CameraIntrinsics,
-    width_px: u32,
-    height_px: u32,
-) -> CameraIntrinsics {
-    let sx = f64::from(width_px) / f64::from(native.width_px);
-    let sy = f64::from(height_px) / f64::from(native.height_px);
-    CameraIntrinsics {
-        width_px,
-        height_px,
-        fx_px: native.fx_px * sx,
-        fy_px: native.fy_px * sy,
-        cx_px: native.cx_px * sx,
-        cy_px: native.cy_px * sy,
-        rate_hz: native.rate_hz,
-    }
 }
 
 impl TaskMachine {

@@ -10,7 +10,9 @@ mod sensors;
 
 pub use error::ModelError;
 pub use joint::{JointKind, JointLimits, JointSpec};
-pub use sensors::{CameraIntrinsics, CameraSpec, IrModelSpec, IrSensorSpec, SensorSet};
+pub use sensors::{
+    scaled_intrinsics, CameraIntrinsics, CameraSpec, IrModelSpec, IrSensorSpec, SensorSet,
+};
 
 use std::path::{Path, PathBuf};
 

@@ -27,6 +27,25 @@ pub struct CameraIntrinsics {
     pub rate_hz: f64,
 }
 
+/// Intrinsics scaled from the native resolution to a frame's.
+pub fn scaled_intrinsics(
+    native: &CameraIntrinsics,
+    width_px: u32,
+    height_px: u32,
+) -> CameraIntrinsics {
+    let sx = f64::from(width_px) / f64::from(native.width_px);
+    let sy = f64::from(height_px) / f64::from(native.height_px);
+    CameraIntrinsics {
+        width_px,
+        height_px,
+        fx_px: native.fx_px * sx,
+        fy_px: native.fy_px * sy,
+        cx_px: native.cx_px * sx,
+        cy_px: native.cy_px * sy,
+        rate_hz: native.rate_hz,
+    }
+}
+
 /// The physical model of one kind of infrared range sensor (e.g. Sharp GP2Y0A21YK).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]

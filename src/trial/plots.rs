@@ -13,7 +13,7 @@ use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use super::report::{VelocityRow, WeightsRow};
+use crate::control::log::{VelocityRow, WeightsRow};
 
 /// A drawing error of the bitmap backend.
 type DrawError = DrawingAreaErrorKind<<BitMapBackend<'static> as DrawingBackend>::ErrorType>;

@@ -8,6 +8,7 @@ use serde::{Deserialize, Serialize};
 
 use super::plots::{plot_velocities, plot_weights, PlotError};
 use crate::backend::CameraFrame;
+pub use crate::control::log::{VelocityRow, WeightsRow};
 
 /// Why a trial failed.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
@@ -61,28 +62,6 @@ pub struct TrialReport {
     pub task_time_s: Option<f64>,
     /// How many times the operator selected the goal.
     pub selections: u32,
-}
-
-/// One row of the thesis's `weights.csv`.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct WeightsRow {
-    /// Time (s).
-    pub t_s: f64,
-    /// w_x (eq. 3.1).
-    pub wx: f64,
-    /// w_phi (eq. 3.3).
-    pub wphi: f64,
-    /// Arm weight (eq. 3.4).
-    pub warm: f64,
-}
-
-/// One row of the thesis's `velocities.csv`: the commanded tool twist.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct VelocityRow {
-    /// Time (s).
-    pub t_s: f64,
-    /// Tx, Ty, Tz (m/s) and wx, wy, wz (rad/s).
-    pub twist: [f64; 6],
 }
 
 /// One row of `trajectory.csv`: where the robot really was (ground truth from the simulated

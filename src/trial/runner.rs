@@ -15,8 +15,8 @@ use crate::backend::{Backend, BackendError, CameraFrame, Command, Limiter, Limit
 use crate::control::approach::ApproachParams;
 use crate::control::distance::DistanceMode;
 use crate::control::operator::{jog_command, Operator};
-use crate::control::task::{scaled_intrinsics, HaltReason, Phase, TaskConfig, TaskMachine};
-use crate::model::RobotModel;
+use crate::control::task::{HaltReason, Phase, TaskConfig, TaskMachine};
+use crate::model::{scaled_intrinsics, RobotModel};
 use crate::vision::GoalImage;
 
 /// Options of one trial.
