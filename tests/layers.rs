@@ -525,22 +525,65 @@ fn check(files: Vec<SourceFile>) -> Vec<String> {
             .iter()
             .map(|m| krate.files[*m].shown.as_str())
             .collect();
-        let how: Vec<String> = seen
-            .values()
-            .map(|e| {
-                format!(
-                    "{}:{} `{}` -> {}",
-                    krate.files[e.from].shown, e.line, e.written, krate.files[e.to].shown
-                )
-            })
+        let show = |e: &Edge| {
+            format!(
+                "{}:{} `{}` -> {}",
+                krate.files[e.from].shown, e.line, e.written, krate.files[e.to].shown
+            )
+        };
+        let cycle: Vec<String> = shortest_cycle(&members, &seen)
+            .iter()
+            .map(|e| show(e))
             .collect();
+        let rest: Vec<String> = seen.values().map(show).collect();
         problems.push(format!(
-            "import cycle among {}: {}",
+            "import cycle among {}: {} (all imports among them: {})",
             names.join(", "),
-            how.join("; ")
+            cycle.join("; "),
+            rest.join("; ")
         ));
     }
     problems
+}
+
+/// The shortest cycle through the imports `edges` among `members` (a strongly connected set).
+fn shortest_cycle<'e>(
+    members: &BTreeSet<usize>,
+    edges: &'e BTreeMap<(usize, usize), Edge>,
+) -> Vec<&'e Edge> {
+    let mut best: Vec<&Edge> = Vec::new();
+    for &start in members {
+        // Breadth first from `start` back to it.
+        let mut came_by: HashMap<usize, &Edge> = HashMap::new();
+        let mut frontier = vec![start];
+        'search: while !frontier.is_empty() {
+            let mut next = Vec::new();
+            for v in frontier {
+                for e in edges.values().filter(|e| e.from == v) {
+                    if e.to == start {
+                        let mut path = vec![e];
+                        let mut at = v;
+                        while at != start {
+                            let back = came_by[&at];
+                            path.push(back);
+                            at = back.from;
+                        }
+                        path.reverse();
+                        if best.is_empty() || path.len() < best.len() {
+                            best = path;
+                        }
+                        break 'search;
+                    }
+                    if !came_by.contains_key(&e.to) && e.to != start {
+                        came_by.insert(e.to, e);
+                        next.push(e.to);
+                    }
+                }
+            }
+            frontier = next;
+        }
+    }
+    best
 }
 
 /// Tarjan's strongly connected components with more than one node.
