@@ -82,6 +82,11 @@ impl<B: Backend> Limiter<B> {
         &mut self.inner
     }
 
+    /// The limits it enforces (and the control period it expects commands at).
+    pub fn config(&self) -> &LimiterConfig {
+        &self.config
+    }
+
     /// What the limiter did to the last command.
     pub fn report(&self) -> LimiterReport {
         self.report

@@ -5,8 +5,8 @@
 use std::path::PathBuf;
 use std::sync::mpsc::{channel, Receiver};
 
-use crate::backend::CameraFrame;
-use crate::control::operator::{Jog, Operator, Prompt};
+use crate::backend::{CameraFrame, Observation};
+use crate::control::operator::{Answer, Operator, Prompt};
 
 /// A person at a terminal.
 pub struct ConsoleOperator {
@@ -48,9 +48,17 @@ fn parse_click(line: &str) -> Option<(f64, f64)> {
     (u.is_finite() && v.is_finite() && it.next().is_none()).then_some((u, v))
 }
 
-impl Operator for ConsoleOperator {
-    /// `None` until the person has typed a valid `u v` line for this prompt.
-    fn select(&mut self, prompt: &Prompt, frame: &CameraFrame) -> Option<(f64, f64)> {
+/// A person answers for any plant. No jog device at a terminal: teleoperate with the chair's
+/// own joystick.
+impl<P: ?Sized> Operator<P> for ConsoleOperator {
+    /// [`Answer::Wait`] until the person has typed a valid `u v` line for this prompt.
+    fn answer(
+        &mut self,
+        prompt: &Prompt,
+        _obs: &Observation,
+        frame: &CameraFrame,
+        _plant: &P,
+    ) -> Answer {
         if self.shown.as_ref() != Some(prompt) {
             let saved =
                 image::RgbImage::from_raw(frame.width_px, frame.height_px, frame.rgb.clone())
@@ -73,25 +81,26 @@ impl Operator for ConsoleOperator {
             }
             self.shown = Some(prompt.clone());
         }
-        let line = self.lines.try_recv().ok()?;
+        let Ok(line) = self.lines.try_recv() else {
+            return Answer::Wait;
+        };
         match parse_click(&line) {
             Some((u, v)) if u < f64::from(frame.width_px) && v < f64::from(frame.height_px) => {
                 self.shown = None;
-                Some((u, v))
+                Answer::Select((u, v))
             }
             _ => {
                 eprintln!(
                     "not a pixel inside the frame: {:?}; type `u v`",
                     line.trim()
                 );
-                None
+                Answer::Wait
             }
         }
     }
 
-    /// No jog device at a terminal: teleoperate with the chair's own joystick.
-    fn teleoperate(&mut self) -> Option<Jog> {
-        None
+    fn refused(&mut self, reason: &str) {
+        eprintln!("selection refused: {reason}");
     }
 }
 

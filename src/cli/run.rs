@@ -12,10 +12,10 @@ use super::console_operator::ConsoleOperator;
 use super::CliError;
 use crate::backend::hw::{HardwareBackend, HwConfig};
 use crate::backend::sim::scene::Scenario;
-use crate::backend::{Backend, CameraFrame, Command, Limiter, LimiterConfig};
+use crate::backend::{CameraFrame, Limiter, LimiterConfig, Observation};
 use crate::control::approach::ApproachParams;
 use crate::control::distance::DistanceMode;
-use crate::control::operator::Operator;
+use crate::control::session::{Cycle, End, Judge, Session};
 use crate::control::task::{Phase, TaskConfig, TaskMachine};
 use crate::emulate::rig::Rig;
 use crate::model::RobotModel;
@@ -112,6 +112,39 @@ fn hardware_task(model: &RobotModel, args: &RunArgs) -> Result<TaskMachine, CliE
     TaskMachine::new(model, config).ok_or_else(|| usage("--sensors", "no gripper IR sensor"))
 }
 
+/// Why a console session stopped.
+enum Stopped {
+    /// The task is done at this time (s).
+    Done(f64),
+    /// Ctrl-C.
+    Interrupted,
+}
+
+/// A console session ends when the task is done or at Ctrl-C.
+struct UntilDone {
+    interrupted: Arc<AtomicBool>,
+}
+
+impl<P: ?Sized> Judge<P> for UntilDone {
+    type Verdict = Stopped;
+
+    fn observed(&mut self, _obs: &Observation, _task: &TaskMachine) -> Option<Stopped> {
+        self.interrupted
+            .load(Ordering::SeqCst)
+            .then_some(Stopped::Interrupted)
+    }
+
+    fn written(&mut self, cycle: &Cycle<'_>, _plant: &P) -> Option<Stopped> {
+        if *cycle.task.phase() == Phase::Done {
+            Some(Stopped::Done(cycle.obs.t_s))
+        } else {
+            self.interrupted
+                .load(Ordering::SeqCst)
+                .then_some(Stopped::Interrupted)
+        }
+    }
+}
+
 /// Runs the task until it is done, Ctrl-C, or a fault (which needs an explicit restart).
 pub fn run(model: RobotModel, args: &RunArgs) -> Result<(), CliError> {
     let hw = HwConfig::load(&args.config, &model).map_err(|e| usage("--config", e))?;
@@ -120,7 +153,7 @@ pub fn run(model: RobotModel, args: &RunArgs) -> Result<(), CliError> {
         .scene
         .clone()
         .or_else(|| hw.emulator.as_ref().map(|e| config_dir.join(&e.scene)));
-    let (rig, hw, mut task) = match scene {
+    let (rig, hw, task) = match scene {
         Some(path) => {
             let scenario = Scenario::load(&path)?;
             let dir = path.parent().map(PathBuf::from).unwrap_or_default();
@@ -157,47 +190,22 @@ pub fn run(model: RobotModel, args: &RunArgs) -> Result<(), CliError> {
     };
     let mut robot = Limiter::new(backend, limits);
     let mut operator = ConsoleOperator::new(args.frame_out.clone());
-    let mut last_frame: Option<CameraFrame> = None;
-    let mut t = 0.0;
+    let mut session = Session::new(&model, task, limits.control_period_s);
+    let mut judge = UntilDone { interrupted };
     eprintln!("running; Ctrl-C stops the robot and exits");
-    while !interrupted.load(Ordering::SeqCst) {
-        let obs = match robot.read() {
-            Ok(o) => o,
-            Err(e) => {
-                task.fault(t, e.to_string());
-                return Err(e.into());
-            }
-        };
-        t = obs.t_s;
-        if let Some(f) = &obs.camera {
-            last_frame = Some(f.clone());
-        }
-        let mut command = Command::stop();
-        if task.wants_selection() {
-            if let Some(frame) = &last_frame {
-                let prompt = task.prompt();
-                if let Some(click) = operator.select(&prompt, frame) {
-                    if let Err(e) = task.select(frame, click) {
-                        eprintln!("selection refused: {e}");
-                    }
-                }
-            }
-        } else {
-            command = task.update(&model, &obs);
-        }
-        if let Err(e) = robot.write(&command) {
-            task.fault(obs.t_s, e.to_string());
-            return Err(e.into());
-        }
-        if *task.phase() == Phase::Done {
-            eprintln!(
-                "done at {:.1} s: the object is at the delivery pose",
-                obs.t_s
-            );
-            break;
-        }
-    }
+    let end = session.run(&mut robot, &mut operator, &mut [], &mut judge);
     drop(robot);
     drop(rig);
-    Ok(())
+    match end {
+        End::Fault(e) => Err(e.into()),
+        End::GaveUp(reason) => {
+            eprintln!("the operator gave up: {reason}");
+            Ok(())
+        }
+        End::Judged(Stopped::Done(t)) => {
+            eprintln!("done at {t:.1} s: the object is at the delivery pose");
+            Ok(())
+        }
+        End::Judged(Stopped::Interrupted) => Ok(()),
+    }
 }

@@ -11,6 +11,7 @@ pub mod obstacle_map;
 pub mod odometry;
 pub mod operator;
 pub mod potential_field;
+pub mod session;
 pub mod stereo_obstacles;
 pub mod task;
 pub mod weights;

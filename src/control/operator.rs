@@ -1,6 +1,8 @@
-//! The operator: where the goal selection comes from and where prompts go.
+//! The operator: where the goal selection comes from and where prompts go. Whoever it is (a
+//! scripted operator in trials, a person at a terminal or a web console, a recording), it
+//! answers the task's prompt in one of the same few ways, teleoperation included.
 
-use crate::backend::{CameraFrame, Command};
+use crate::backend::{CameraFrame, Command, Observation};
 use crate::kinematics::{solve_wln, SrParams, Twist, UserWeights};
 use crate::model::{RobotModel, ARM_DOF};
 
@@ -28,12 +30,39 @@ pub struct Jog {
     pub chair_omega_rad_s: f64,
 }
 
-/// The person in the loop: a GUI, or a scripted operator in trials.
-pub trait Operator {
-    /// Returns the pixel `(u, v)` the operator clicks on in `frame`, or `None` to decline.
-    fn select(&mut self, prompt: &Prompt, frame: &CameraFrame) -> Option<(f64, f64)>;
-    /// Assisted teleoperation when no zone is free: the jog to apply this cycle, `None` when done.
-    fn teleoperate(&mut self) -> Option<Jog>;
+/// An operator's answer to a prompt, in the cycle it was asked.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Answer {
+    /// The goal is at pixel `(u, v)` of the frame shown.
+    Select((f64, f64)),
+    /// Assisted teleoperation: carry out this jog for one cycle, then ask again (to bring the
+    /// goal into view, or to free a blocked chair).
+    Jog(Jog),
+    /// No answer yet (a person still looking): the robot stays at rest and the prompt stands.
+    Wait,
+    /// The operator gives up, with why: the session ends.
+    GiveUp(String),
+}
+
+/// The person in the loop: a GUI or a terminal, or a scripted operator in trials. `P` is what
+/// the loop drives (its plant); an operator that needs nothing of it (a person) answers for
+/// every `P`, while the trials' scripted operator reads the simulated world's ground truth
+/// through it.
+pub trait Operator<P: ?Sized = ()> {
+    /// Answers `prompt` in the cycle of `obs`, whose camera frame is `frame`.
+    fn answer(
+        &mut self,
+        prompt: &Prompt,
+        obs: &Observation,
+        frame: &CameraFrame,
+        plant: &P,
+    ) -> Answer;
+
+    /// The task refused the selection just given (no colour to track at that pixel, say):
+    /// the prompt stands.
+    fn refused(&mut self, reason: &str) {
+        let _ = reason;
+    }
 }
 
 /// The command that carries out a jog: the tool twist resolved by the arm alone (weighted

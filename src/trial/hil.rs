@@ -6,11 +6,13 @@
 use std::net::SocketAddr;
 use std::path::Path;
 
-use super::runner::{drive, prepare, TrialError, TrialOptions, TrialOutcome, TrialPlant};
+use super::plant::TrialPlant;
+use super::runner::{drive, prepare, TrialError, TrialOptions, TrialOutcome, TrialSetup};
 use crate::backend::hw::{HardwareBackend, HwConfig};
 use crate::backend::sim::scene::Scenario;
 use crate::backend::sim::SimWorld;
 use crate::backend::{BackendError, Limiter, LimiterConfig};
+use crate::control::session::Plant;
 use crate::emulate::rig::{Rig, RigAddrs};
 use crate::model::RobotModel;
 
@@ -27,13 +29,15 @@ impl HilPlant {
     }
 }
 
-impl TrialPlant for HilPlant {
+impl Plant for HilPlant {
     type Robot = HardwareBackend;
 
     fn robot(&mut self) -> &mut Limiter<HardwareBackend> {
         &mut self.robot
     }
+}
 
+impl TrialPlant for HilPlant {
     fn with_world<R>(&self, f: impl FnOnce(&SimWorld) -> R) -> R {
         self.rig.with_world(|w, _| f(w))
     }
@@ -64,7 +68,7 @@ pub fn start_hil(
     hw: &HwConfig,
     config_dir: &Path,
     opts: &TrialOptions,
-) -> Result<(HilPlant, super::runner::TrialSetup), TrialError> {
+) -> Result<(HilPlant, TrialSetup), TrialError> {
     let emulator = hw
         .emulator
         .as_ref()

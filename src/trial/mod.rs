@@ -1,9 +1,13 @@
-//! Automated go-to-and-pick-up trials: the runner, the scripted operator, reports.
+//! Automated go-to-and-pick-up trials: the runner, the scripted operator, the observers and
+//! the ground-truth judge of the control loop, reports.
 
 pub mod batch;
 pub mod grasp_plan;
 pub mod hil;
+pub mod judge;
 pub mod operator;
+pub mod plant;
 pub mod plots;
+pub mod recorders;
 pub mod report;
 pub mod runner;

@@ -1,53 +1,116 @@
 //! The scripted operator of automated trials: it clicks where the goal object's centre projects
-//! in the camera image. The trial harness computes that point from the simulator's ground truth
-//! (the controller never sees it) and hands it over before each prompt.
+//! in the camera image, read from the simulated world's ground truth through the trial's plant
+//! (the controller never sees it). When the goal is out of view it first turns the chair
+//! toward it with the joystick (assisted teleoperation); it gives up when out of selections.
 
-use nalgebra::{Isometry3, Point3};
+use nalgebra::{Isometry3, Point3, Vector3};
 
-use crate::backend::CameraFrame;
-use crate::control::operator::{Jog, Operator, Prompt};
-use crate::model::CameraIntrinsics;
+use super::plant::TrialPlant;
+use crate::backend::{CameraFrame, Observation};
+use crate::control::operator::{Answer, Jog, Operator, Prompt};
+use crate::model::{scaled_intrinsics, CameraIntrinsics, RobotModel};
 
-/// A scripted operator that clicks the point it was given, or, when the goal is out of view,
-/// turns the chair toward it with the joystick (assisted teleoperation) first.
-#[derive(Debug, Default)]
-pub struct ScriptedOperator {
-    click: Option<(f64, f64)>,
-    jog: Option<Jog>,
+/// Turn rate of the scripted operator's joystick when looking for the goal (rad/s).
+const LOOK_TURN_RAD_S: f64 = 0.3;
+/// How long the scripted operator may teleoperate in all to bring the goal into view (s).
+const MAX_TELEOP_S: f64 = 30.0;
+
+/// A scripted operator that clicks the goal's projected centre.
+#[derive(Debug)]
+pub struct ScriptedOperator<'m> {
+    model: &'m RobotModel,
+    goal_id: String,
+    /// The eye-in-hand camera's native intrinsics.
+    native: Option<CameraIntrinsics>,
+    max_selections: u32,
+    /// The control period (s): how long each jog lasts.
+    period_s: f64,
+    /// Time spent teleoperating so far (s).
+    teleop_s: f64,
     /// How many selections it has made.
     pub selections: u32,
 }
 
-/// Turn rate of the scripted operator's joystick when looking for the goal (rad/s).
-const LOOK_TURN_RAD_S: f64 = 0.3;
-
-impl ScriptedOperator {
-    /// Sets the pixel to click at the next prompt (`None` when the goal is out of view).
-    pub fn aim(&mut self, click: Option<(f64, f64)>) {
-        self.click = click;
+impl<'m> ScriptedOperator<'m> {
+    /// An operator who selects the object `goal_id` at most `max_selections` times and jogs
+    /// for one control period of `period_s` at a time.
+    pub fn new(
+        model: &'m RobotModel,
+        goal_id: &str,
+        max_selections: u32,
+        period_s: f64,
+    ) -> ScriptedOperator<'m> {
+        ScriptedOperator {
+            model,
+            goal_id: goal_id.to_string(),
+            native: model.sensors.camera("camera_optical").map(|c| c.intrinsics),
+            max_selections,
+            period_s,
+            teleop_s: 0.0,
+            selections: 0,
+        }
     }
 
-    /// Sets the jog of the next teleoperation cycle: turn the chair toward a goal whose bearing
-    /// from the camera's optical axis is `bearing_rad` (counter-clockwise, seen from above).
-    pub fn look_toward(&mut self, bearing_rad: f64) {
-        self.jog = Some(Jog {
-            chair_omega_rad_s: LOOK_TURN_RAD_S * bearing_rad.signum(),
-            ..Jog::default()
-        });
+    /// Whether it has made all the selections it may.
+    pub fn out_of_selections(&self) -> bool {
+        self.selections >= self.max_selections
     }
 }
 
-impl Operator for ScriptedOperator {
-    fn select(&mut self, _prompt: &Prompt, _frame: &CameraFrame) -> Option<(f64, f64)> {
-        let click = self.click.take();
-        if click.is_some() {
-            self.selections += 1;
-        }
-        click
+/// The jog that turns the chair toward a goal whose bearing from the camera's optical axis is
+/// `bearing_rad` (counter-clockwise, seen from above).
+pub fn look_toward(bearing_rad: f64) -> Jog {
+    Jog {
+        chair_omega_rad_s: LOOK_TURN_RAD_S * bearing_rad.signum(),
+        ..Jog::default()
     }
+}
 
-    fn teleoperate(&mut self) -> Option<Jog> {
-        self.jog.take()
+impl<P: TrialPlant> Operator<P> for ScriptedOperator<'_> {
+    fn answer(
+        &mut self,
+        _prompt: &Prompt,
+        _obs: &Observation,
+        frame: &CameraFrame,
+        plant: &P,
+    ) -> Answer {
+        if self.out_of_selections() {
+            return Answer::GiveUp("out of selections".into());
+        }
+        let (camera, center) = plant.with_world(|world| {
+            (
+                world.frame_pose(self.model, "camera_optical"),
+                world
+                    .object_pose(&self.goal_id)
+                    .map(|p| Point3::from(p.translation.vector)),
+            )
+        });
+        let k = self
+            .native
+            .map(|n| scaled_intrinsics(&n, frame.width_px, frame.height_px));
+        let click = camera
+            .zip(center)
+            .zip(k)
+            .and_then(|((c, p), k)| project(&c, &k, &p));
+        if click.is_none() {
+            // Out of view: turn the chair toward it first.
+            if let Some((cam, p)) = camera.zip(center) {
+                if self.teleop_s < MAX_TELEOP_S {
+                    let d = p - Point3::from(cam.translation.vector);
+                    let axis = cam.rotation * Vector3::z();
+                    let bearing = d.y.atan2(d.x) - axis.y.atan2(axis.x);
+                    self.teleop_s += self.period_s;
+                    return Answer::Jog(look_toward(bearing.sin().atan2(bearing.cos())));
+                }
+            }
+        }
+        match click {
+            Some(click) => {
+                self.selections += 1;
+                Answer::Select(click)
+            }
+            None => Answer::GiveUp("goal out of the camera's view".into()),
+        }
     }
 }
 

@@ -1,22 +1,26 @@
-//! One automated go-to-and-pick-up trial in the simulator: the read -> update -> write loop at
-//! the control period with the Limiter always on, the scripted operator, and the judging of the
-//! outcome from ground truth.
+//! One automated go-to-and-pick-up trial in the simulator (or through the hardware path against
+//! the emulators, `hil.rs`): the control loop of [`Session`] with the Limiter always on, the
+//! scripted operator, the trial's observers (frames, trajectory) and its ground-truth judge.
 
 use std::path::Path;
 
-use nalgebra::{Isometry3, Point3, Vector3};
+use nalgebra::{Isometry3, Vector3};
 
 use super::grasp_plan::{grasp_plan, GraspPlanError};
-use super::operator::{project, ScriptedOperator};
-use super::report::{FailureCause, PhaseTime, TrajectoryRow, TrialReport, VelocityRow, WeightsRow};
+use super::judge::{judge_delivery, GroundTruthJudge};
+use super::operator::ScriptedOperator;
+use super::plant::TrialPlant;
+use super::recorders::{AfterWrite, PhaseFrames, Trajectory};
+use super::report::{FailureCause, PhaseTime, TrajectoryRow, TrialReport};
 use crate::backend::sim::scene::{GraspableObject, Scenario};
-use crate::backend::sim::{CameraConfig, CameraRig, SimBackend, SimWorld, CONTROL_PERIOD_S};
-use crate::backend::{Backend, BackendError, CameraFrame, Command, Limiter, LimiterConfig};
+use crate::backend::sim::{CameraConfig, CameraRig, SimBackend, SimWorld};
+use crate::backend::{BackendError, CameraFrame, Limiter, LimiterConfig};
 use crate::control::approach::ApproachParams;
 use crate::control::distance::DistanceMode;
-use crate::control::operator::{jog_command, Operator};
+use crate::control::log::{VelocityRow, WeightsRow};
+use crate::control::session::{End, Observer, Plant, Session};
 use crate::control::task::{HaltReason, Phase, TaskConfig, TaskMachine};
-use crate::model::{scaled_intrinsics, RobotModel};
+use crate::model::RobotModel;
 use crate::vision::GoalImage;
 
 /// Options of one trial.
@@ -83,19 +87,6 @@ pub enum TrialError {
     NoGoal,
 }
 
-/// The links that may touch the goal object: the paddles and the gripper body on the last link.
-const GRIPPER_LINKS: [&str; 3] = ["gripper_left_paddle", "gripper_right_paddle", "arm_link_7"];
-/// How long the scripted operator may teleoperate in all to bring the goal into view (s).
-const MAX_TELEOP_S: f64 = 30.0;
-/// How long the object must stay held at the delivery pose before the trial counts (s).
-const HOLD_AFTER_DONE_S: f64 = 1.0;
-/// The object must end within this distance of the delivery pose (m).
-const DELIVERY_RADIUS_M: f64 = 0.15;
-/// The object's bottom must end at least this far above the floor (m): held, not dropped.
-const LIFTED_M: f64 = 0.05;
-/// The object must end at least this far (horizontally) from where it stood (m): carried.
-const CARRIED_M: f64 = 0.3;
-
 fn cause_of(halt: &HaltReason) -> FailureCause {
     match halt {
         HaltReason::TargetLost(_) | HaltReason::ErrantCentroid(_) => FailureCause::TargetLost,
@@ -106,36 +97,20 @@ fn cause_of(halt: &HaltReason) -> FailureCause {
     }
 }
 
-/// What a trial drives and judges: the robot behind the `Limiter`, and the simulated world
-/// behind it for ground truth (the controller never sees it).
-pub trait TrialPlant {
-    /// The backend the controller drives.
-    type Robot: Backend;
-    /// The robot, always behind the Limiter.
-    fn robot(&mut self) -> &mut Limiter<Self::Robot>;
-    /// Reads the simulated world.
-    fn with_world<R>(&self, f: impl FnOnce(&SimWorld) -> R) -> R;
-    /// The newest camera frame due up to the robot's latest observation that it skipped because
-    /// the commands wanted none, when stamped at or after `since_t_s` (s), rendered now for the
-    /// report. `None` from a robot that delivers every frame (the hardware streams).
-    fn skipped_frame(&mut self, since_t_s: f64) -> Option<CameraFrame> {
-        let _ = since_t_s;
-        None
-    }
-}
-
 /// The simulator as a trial plant.
 struct SimPlant {
     robot: Limiter<SimBackend>,
 }
 
-impl TrialPlant for SimPlant {
+impl Plant for SimPlant {
     type Robot = SimBackend;
 
     fn robot(&mut self) -> &mut Limiter<SimBackend> {
         &mut self.robot
     }
+}
 
+impl TrialPlant for SimPlant {
     fn with_world<R>(&self, f: impl FnOnce(&SimWorld) -> R) -> R {
         f(self.robot.inner().world())
     }
@@ -265,14 +240,14 @@ pub fn run_trial_on(
     Ok(outcome)
 }
 
-/// Runs the read -> update -> write loop of a prepared trial on `plant` and judges the outcome.
+/// Runs a prepared trial on `plant` through the control loop and judges the outcome.
 pub fn drive<P: TrialPlant>(
     model: &RobotModel,
     plant: &mut P,
     setup: TrialSetup,
     opts: &TrialOptions,
 ) -> TrialOutcome {
-    drive_observed(model, plant, setup, opts, |_, _, _| {})
+    drive_with(model, plant, setup, opts, &mut [])
 }
 
 /// `drive`, calling `observe(plant, phase, t_s)` after every cycle's write (for tests that
@@ -282,202 +257,63 @@ pub fn drive_observed<P: TrialPlant>(
     plant: &mut P,
     setup: TrialSetup,
     opts: &TrialOptions,
-    mut observe: impl FnMut(&mut P, &Phase, f64),
+    observe: impl FnMut(&mut P, &Phase, f64),
+) -> TrialOutcome {
+    drive_with(model, plant, setup, opts, &mut [&mut AfterWrite(observe)])
+}
+
+/// `drive`, with `extra` observers of the loop after the trial's own (frames, trajectory).
+pub fn drive_with<P: TrialPlant>(
+    model: &RobotModel,
+    plant: &mut P,
+    setup: TrialSetup,
+    opts: &TrialOptions,
+    extra: &mut [&mut dyn Observer<P>],
 ) -> TrialOutcome {
     let TrialSetup {
         scenario,
         goal,
         goal_start,
-        mut task,
-        mut frames,
+        task,
+        frames,
     } = setup;
-    let native = model.sensors.camera("camera_optical").map(|c| c.intrinsics);
-    let mut operator = ScriptedOperator::default();
-    let mut first_selection_t = None;
-    let mut done_t = None;
-    let mut failure: Option<(FailureCause, String)> = None;
-    let mut t = 0.0;
-    let mut teleop_s = 0.0;
-    let mut last_frame: Option<CameraFrame> = None;
-    let mut trajectory = Vec::new();
-    loop {
-        let obs = match plant.robot().read() {
-            Ok(o) => o,
-            Err(e) => {
-                task.fault(t, e.to_string());
-                failure = Some((FailureCause::Fault, e.to_string()));
-                break;
-            }
-        };
-        t = obs.t_s;
-        if let Some(f) = &obs.camera {
-            last_frame = Some(f.clone());
+    let period_s = plant.robot().config().control_period_s;
+    let mut operator = ScriptedOperator::new(model, &goal.id, opts.max_selections, period_s);
+    let mut frames = PhaseFrames::new(frames);
+    let mut trajectory = Trajectory::new(model, &goal.id);
+    let mut judge = GroundTruthJudge::new(&goal.id, opts.max_time_s);
+    let mut session = Session::new(model, task, period_s);
+    let end = {
+        let mut observers: Vec<&mut dyn Observer<P>> = vec![&mut frames];
+        for o in extra.iter_mut() {
+            observers.push(&mut **o);
         }
-        if t > opts.max_time_s {
-            failure = Some((
-                FailureCause::Timeout,
-                format!("phase {} at {t:.1} s", task.phase().name()),
-            ));
-            break;
-        }
-        let mut command = Command::stop();
-        if task.wants_selection() {
-            if let Some(frame) = &obs.camera {
-                if operator.selections >= opts.max_selections {
-                    let (cause, detail) = match task.phase() {
-                        Phase::Halted(h) => (cause_of(h), format!("{h:?}")),
-                        _ => (FailureCause::TargetLost, "goal never in view".into()),
-                    };
-                    failure = Some((cause, detail));
-                    break;
-                }
-                let (camera, center) = plant.with_world(|world| {
-                    (
-                        world.frame_pose(model, "camera_optical"),
-                        world
-                            .object_pose(&goal.id)
-                            .map(|p| Point3::from(p.translation.vector)),
-                    )
-                });
-                let k = native.map(|n| scaled_intrinsics(&n, frame.width_px, frame.height_px));
-                let click = camera
-                    .zip(center)
-                    .zip(k)
-                    .and_then(|((c, p), k)| project(&c, &k, &p));
-                if click.is_none() {
-                    // Out of view: the operator turns the chair toward it first.
-                    if let Some((cam, p)) = camera.zip(center) {
-                        if teleop_s < MAX_TELEOP_S {
-                            let d = p - Point3::from(cam.translation.vector);
-                            let axis = cam.rotation * Vector3::z();
-                            let bearing = d.y.atan2(d.x) - axis.y.atan2(axis.x);
-                            operator.look_toward(bearing.sin().atan2(bearing.cos()));
-                            if let Some(jog) = operator.teleoperate() {
-                                teleop_s += CONTROL_PERIOD_S;
-                                if let Err(e) =
-                                    plant
-                                        .robot()
-                                        .write(&jog_command(model, &obs.arm_q_rad, &jog))
-                                {
-                                    task.fault(t, e.to_string());
-                                    failure = Some((FailureCause::Fault, e.to_string()));
-                                    break;
-                                }
-                                continue;
-                            }
-                        }
-                    }
-                }
-                operator.aim(click);
-                let prompt = task.prompt();
-                match operator.select(&prompt, frame) {
-                    Some(click) => {
-                        if task.select(frame, click).is_ok() {
-                            first_selection_t.get_or_insert(t);
-                        }
-                    }
-                    None => {
-                        failure = Some((
-                            FailureCause::TargetLost,
-                            "goal out of the camera's view".into(),
-                        ));
-                        break;
-                    }
-                }
-            }
-        } else {
-            let before = task.log().len();
-            command = task.update(model, &obs);
-            if task.log().len() != before {
-                // The frame of this tick, rendered now if the camera skipped it.
-                let frame = obs.camera.clone().or_else(|| plant.skipped_frame(t));
-                if let Some(frame) = frame {
-                    let n = frames.len();
-                    frames.push((format!("{n:02}_{}", task.phase().name()), frame));
-                }
-            }
-        }
-        command.camera_wanted = task.wants_frame(t + CONTROL_PERIOD_S);
-        if let Err(e) = plant.robot().write(&command) {
-            task.fault(t, e.to_string());
-            failure = Some((FailureCause::Fault, e.to_string()));
-            break;
-        }
-        observe(plant, task.phase(), t);
-        trajectory.push(plant.with_world(|world| {
-            TrajectoryRow {
-                t_s: t,
-                chair: world.chair_pose(),
-                tool_m: world
-                    .frame_pose(model, "tool")
-                    .map_or([f64::NAN; 3], |p| p.translation.vector.into()),
-                goal_m: world
-                    .object_pose(&goal.id)
-                    .map_or([f64::NAN; 3], |p| p.translation.vector.into()),
-            }
-        }));
-        if let Some((link, what)) = plant.with_world(|world| {
-            world
-                .robot_contacts()
-                .into_iter()
-                .find(|(link, what)| !(what == &goal.id && GRIPPER_LINKS.contains(&link.as_str())))
-                .or_else(|| world.arm_user_contacts().into_iter().next())
-        }) {
-            failure = Some((
-                FailureCause::Collision,
-                format!("{link} hit {what} at {t:.2} s"),
-            ));
-            break;
-        }
-        if *task.phase() == Phase::Done {
-            let since = *done_t.get_or_insert(t);
-            if t - since >= HOLD_AFTER_DONE_S {
-                break;
-            }
-        }
-    }
-    // The newest frame up to the last observation: one the camera skipped is newer than all
-    // it delivered.
-    let since = last_frame.as_ref().map_or(0.0, |f| f.t_s);
-    if let Some(f) = plant.skipped_frame(since).or(last_frame) {
-        frames.push((format!("{:02}_final", frames.len()), f));
-    }
-    let (object, chair_pose) = plant.with_world(|world| {
-        (
-            world
-                .object_pose(&goal.id)
-                .unwrap_or_else(Isometry3::identity),
-            world.chair_pose(),
+        observers.push(&mut trajectory);
+        session.run(plant, &mut operator, &mut observers, &mut judge)
+    };
+    let t = session.t_s();
+    let task = session.into_task();
+    let failure = match end {
+        End::Fault(e) => Some((FailureCause::Fault, e.to_string())),
+        // Out of selections: the last halt's cause; else the goal was out of view.
+        End::GaveUp(reason) => Some(match task.phase() {
+            _ if !operator.out_of_selections() => (FailureCause::TargetLost, reason),
+            Phase::Halted(h) => (cause_of(h), format!("{h:?}")),
+            _ => (FailureCause::TargetLost, "goal never in view".into()),
+        }),
+        End::Judged(verdict) => verdict.failure(),
+    };
+    let frames = frames.finish(plant);
+    let failure = failure.or_else(|| {
+        judge_delivery(
+            model,
+            plant,
+            &goal.id,
+            goal.height_m(),
+            &goal_start,
+            scenario.delivery.position_m,
         )
     });
-    let success = failure.is_none() && {
-        let [x, y, yaw] = chair_pose;
-        let chair = Isometry3::new(Vector3::new(x, y, 0.0), Vector3::z() * yaw);
-        let delivery = chair
-            * Point3::from(
-                Vector3::from(scenario.delivery.position_m)
-                    + Vector3::z() * model.chair.wheel_radius_m,
-            );
-        let off = (Point3::from(object.translation.vector) - delivery).norm();
-        // Held, not lying somewhere: its centre well above the floor, and carried away from
-        // where it stood.
-        let above_floor = object.translation.z - goal.height_m() / 2.0;
-        let carried = (object.translation.vector - goal_start.translation.vector)
-            .xy()
-            .norm();
-        if off > DELIVERY_RADIUS_M {
-            failure = Some((
-                FailureCause::NotDelivered,
-                format!("object {off:.3} m from the delivery pose"),
-            ));
-        } else if above_floor < LIFTED_M || carried < CARRIED_M {
-            failure = Some((
-                FailureCause::Dropped,
-                format!("object {above_floor:.3} m above the floor, {carried:.3} m from its start"),
-            ));
-        }
-        failure.is_none()
-    };
     let (cause, detail) = match failure {
         Some((c, d)) => (Some(c), d),
         None => (None, String::new()),
@@ -485,7 +321,7 @@ pub fn drive_observed<P: TrialPlant>(
     let report = TrialReport {
         scene: scenario.name.clone(),
         seed: opts.seed,
-        success,
+        success: cause.is_none(),
         cause,
         detail,
         phases: task
@@ -497,14 +333,14 @@ pub fn drive_observed<P: TrialPlant>(
             })
             .collect(),
         duration_s: t,
-        task_time_s: done_t.zip(first_selection_t).map(|(d, s)| d - s),
+        task_time_s: judge.task_time_s(),
         selections: operator.selections,
     };
     TrialOutcome {
         report,
         weights: task.weights_log().to_vec(),
         velocities: task.velocities_log().to_vec(),
-        trajectory,
+        trajectory: trajectory.rows,
         frames,
     }
 }
