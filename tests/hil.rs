@@ -8,13 +8,14 @@ use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
 use wmra::backend::hw::{HwConfig, HwConfigError};
+use wmra::backend::sim::scene::Scenario;
 use wmra::backend::sim::CameraConfig;
 use wmra::control::task::Phase;
 use wmra::emulate::labjack::LabJackFault;
 use wmra::model::{default_sensors_path, default_urdf_path, RobotModel};
 use wmra::trial::hil::{run_hil_trial, start_hil, HilPlant};
 use wmra::trial::report::FailureCause;
-use wmra::trial::runner::{drive_observed, TrialOptions, TrialOutcome};
+use wmra::trial::runner::{drive_observed, run_trial, TrialOptions, TrialOutcome};
 
 static SERIAL: Mutex<()> = Mutex::new(());
 
@@ -133,33 +134,61 @@ fn assert_halted_with(outcome: &TrialOutcome, device: &str) {
     );
 }
 
+/// The phases a trial went through, by name.
+fn phase_names(outcome: &TrialOutcome) -> Vec<&str> {
+    outcome
+        .report
+        .phases
+        .iter()
+        .map(|p| p.phase.as_str())
+        .collect()
+}
+
+/// The same scripted operator through the same control loop (`control::session::Session`),
+/// once against the simulator and once through the hardware backend and the emulators, goes
+/// through the same phases.
+///
 /// The real-time loop is not deterministic (wall-clock latencies differ run to run, and the
 /// forearm's clearance over the table top is a few millimetres in some grasps: measured here,
 /// seed 1 succeeded in 4 of 5 runs, seed 3 in 1 of 1, seed 2 in 0 of 1), so the trial gets up
 /// to three attempts; every outcome is printed.
 #[test]
-fn a_trial_through_the_hardware_path_succeeds() {
+fn a_trial_through_the_hardware_path_succeeds_with_the_phases_of_the_simulated_trial() {
     let _one = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let m = model();
     let hw = config(&m);
     let dir = hil_path().parent().unwrap().to_path_buf();
+    let scene = dir.join(&hw.emulator.as_ref().unwrap().scene);
+    let base = Scenario::load(&scene).unwrap();
     let mut outcomes = Vec::new();
     for seed in [1, 3, 1] {
-        let outcome = run_hil_trial(&m, &hw, &dir, &options(&m, seed)).expect("trial runs");
-        let r = outcome.report;
-        println!(
-            "seed {seed}: success {} {:?} {}",
-            r.success, r.cause, r.detail
+        let sim = run_trial(&m, &base, scene.parent().unwrap(), &options(&m, seed))
+            .expect("simulated trial runs");
+        assert!(
+            sim.report.success,
+            "simulated seed {seed}: {:?}",
+            sim.report
         );
-        if r.success {
+        let outcome = run_hil_trial(&m, &hw, &dir, &options(&m, seed)).expect("trial runs");
+        let r = &outcome.report;
+        println!(
+            "seed {seed}: success {} {:?} {}; phases {:?}, simulated {:?}",
+            r.success,
+            r.cause,
+            r.detail,
+            phase_names(&outcome),
+            phase_names(&sim)
+        );
+        if r.success && phase_names(&outcome) == phase_names(&sim) {
+            assert_eq!(r.selections, sim.report.selections);
             return;
         }
         outcomes.push(format!(
-            "seed {seed}: {:?}: {} ({:?})",
-            r.cause, r.detail, r.phases
+            "seed {seed}: {:?}: {} ({:?}; simulated {:?})",
+            r.cause, r.detail, r.phases, sim.report.phases
         ));
     }
-    panic!("no attempt succeeded: {outcomes:?}");
+    panic!("no attempt succeeded with the simulated phases: {outcomes:?}");
 }
 
 #[test]
@@ -263,7 +292,6 @@ fn a_camera_source_that_is_neither_a_device_nor_an_http_stream_is_refused() {
 #[test]
 fn a_controller_that_stops_writing_is_stopped_by_the_watchdog() {
     use wmra::backend::hw::HardwareBackend;
-    use wmra::backend::sim::scene::Scenario;
     use wmra::backend::{Backend, Command};
     use wmra::emulate::rig::Rig;
     use wmra::trial::hil::loopback_addrs;
