@@ -13,8 +13,8 @@ use super::approach::{
 use super::cartesian::{move_tool_toward, CartesianGains};
 use super::distance::{distance_from_ellipse, DistanceEstimator, DistanceMode};
 use super::elbow::elbow_lift_rates;
-use super::method::Method;
 use super::log::{VelocityRow, WeightsRow};
+use super::method::Method;
 use super::obstacle_map::{MapParams, ObstacleMap};
 use super::odometry::Odometry;
 use super::operator::Prompt;

@@ -28,7 +28,9 @@ const OBJECT_GAP_M: f64 = 0.02;
 /// Clear floor kept around the chair's start footprint for obstacles (m).
 const START_CLEAR_M: f64 = 0.3;
 /// Clear floor kept in front of the support for obstacles (m): the chair parks there.
-const PARKING_CLEAR_M: f64 = 1.2;
+const PARKING_CLEAR_M: f64 = 0.9;
+/// Places tried for each obstacle before it is left out.
+const OBSTACLE_TRIES: u32 = 10;
 /// Wall thickness (m).
 const WALL_M: f64 = 0.1;
 
@@ -312,28 +314,32 @@ impl Distribution {
             .unwrap_or_default();
         let mut obstacles: Vec<(Vector2<f64>, f64, [f64; 3])> = Vec::new();
         for _ in 0..draw_count(rng, od.count) {
-            let f = draw(rng, od.along_fraction);
-            let side = if rng.random_range(0.0..1.0) < 0.5 {
-                -1.0
-            } else {
-                1.0
-            };
-            let lateral = side * draw(rng, od.lateral_m);
             let size = [
                 draw(rng, od.size_m),
                 draw(rng, od.size_m),
                 draw(rng, od.height_m),
             ];
-            let at = chair + line * f + normal * lateral;
-            let yaw = rng.random_range(-PI..PI);
-            let rect = Rect::new(at, yaw, Vector2::new(size[0], size[1]) * 0.5);
-            let clear = !rect.overlaps(&start_rect)
-                && !rect.overlaps(&support_rect)
-                && obstacles.iter().all(|(p, y, s)| {
-                    !rect.overlaps(&Rect::new(*p, *y, Vector2::new(s[0], s[1]) * 0.5).grown(0.8))
-                });
-            if clear {
-                obstacles.push((at, yaw, size));
+            for _ in 0..OBSTACLE_TRIES {
+                let f = draw(rng, od.along_fraction);
+                let side = if rng.random_range(0.0..1.0) < 0.5 {
+                    -1.0
+                } else {
+                    1.0
+                };
+                let lateral = side * draw(rng, od.lateral_m);
+                let at = chair + line * f + normal * lateral;
+                let yaw = rng.random_range(-PI..PI);
+                let rect = Rect::new(at, yaw, Vector2::new(size[0], size[1]) * 0.5);
+                let clear = !rect.overlaps(&start_rect)
+                    && !rect.overlaps(&support_rect)
+                    && obstacles.iter().all(|(p, y, s)| {
+                        !rect
+                            .overlaps(&Rect::new(*p, *y, Vector2::new(s[0], s[1]) * 0.5).grown(0.8))
+                    });
+                if clear {
+                    obstacles.push((at, yaw, size));
+                    break;
+                }
             }
         }
 

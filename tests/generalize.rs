@@ -1,0 +1,120 @@
+//! The generalized controller's departures from the thesis, each shown failing under the
+//! thesis's rule: the background-weighted CamShift histogram and the two-cue grasp switch.
+
+use wmra::backend::ir_model::IrSensorModel;
+use wmra::backend::CameraFrame;
+use wmra::control::distance::{DistanceEstimator, DistanceMode};
+use wmra::model::RobotModel;
+use wmra::vision::{CamShiftTracker, ColourModel, TrackUpdate};
+
+const W: u32 = 320;
+const H: u32 = 240;
+
+/// A 320 x 240 frame: the left half a wooden "table" brown, the rest grey, and a 16 x 24 px
+/// "label" at `(u, v)` whose left half is the table's brown and right half a saturated blue.
+fn table_and_label(u: u32, v: u32) -> CameraFrame {
+    let mut rgb = vec![0u8; (W * H * 3) as usize];
+    for y in 0..H {
+        for x in 0..W {
+            let i = ((y * W + x) * 3) as usize;
+            let on_label = (u..u + 16).contains(&x) && (v..v + 24).contains(&y);
+            let c = if on_label && x >= u + 8 {
+                [30, 60, 220]
+            } else if on_label || x < W / 2 {
+                [140, 97, 56]
+            } else {
+                [128, 128, 128]
+            };
+            rgb[i..i + 3].copy_from_slice(&c);
+        }
+    }
+    CameraFrame {
+        t_s: 0.0,
+        width_px: W,
+        height_px: H,
+        rgb,
+    }
+}
+
+/// The tracked ellipse's larger axis (px) after a few updates, selecting the label's centre,
+/// or why the track was lost.
+fn tracked_extent(colour: ColourModel) -> Result<f64, wmra::vision::LostReason> {
+    // The label stands at the table's edge: its brown half touches the table.
+    let frame = table_and_label(156, 100);
+    let mut tracker = CamShiftTracker::select_with(&frame, 164.0, 112.0, 5, colour).unwrap();
+    let mut extent = 0.0;
+    for k in 0..5 {
+        // The label moves right, a pixel per frame.
+        match tracker.update(&table_and_label(156 + k, 100)) {
+            TrackUpdate::Tracked(t) => extent = t.ellipse.size_px[0].max(t.ellipse.size_px[1]),
+            TrackUpdate::Lost(r) => return Err(r),
+        }
+    }
+    Ok(extent)
+}
+
+#[test]
+fn a_label_sharing_the_tables_hue_is_tracked_without_spreading_onto_the_table() {
+    // The thesis's hue histogram holds the table's brown: the track leaves the label (it
+    // grows over the table, or CamShift's window runs off onto it and collapses).
+    let thesis = tracked_extent(ColourModel::Hue);
+    assert!(
+        thesis.as_ref().map_or(true, |&e| e > 60.0),
+        "the hue-only track stayed on the label: {thesis:?}"
+    );
+    // Background weighting keeps the blue and barely any brown: the window stays on the label.
+    let generalized = tracked_extent(ColourModel::HueSaturationBackground);
+    assert!(
+        generalized.as_ref().is_ok_and(|&e| e < 40.0),
+        "the background-weighted track left the 16 x 24 px label: {generalized:?}"
+    );
+}
+
+fn gripper_ir() -> IrSensorModel {
+    let model = RobotModel::load(
+        &wmra::model::default_urdf_path(),
+        &wmra::model::default_sensors_path(&wmra::model::default_urdf_path()),
+    )
+    .unwrap();
+    let spec = model
+        .sensors
+        .ir
+        .iter()
+        .find(|s| s.link == "ir_gripper")
+        .unwrap();
+    IrSensorModel::new(&spec.model)
+}
+
+#[test]
+fn an_overgrown_window_with_the_ir_reading_nothing_does_not_start_the_grasp() {
+    let ir = gripper_ir();
+    let mut fused = DistanceEstimator::new(DistanceMode::Fused, ir.clone());
+    // The IR reads nothing in range (the goal 3 m away); CamShift's window says 0.25 m.
+    for _ in 0..20 {
+        fused.update(0.0, Some(0.25));
+    }
+    assert!(
+        fused.estimate_m().unwrap() < 0.3,
+        "the fused estimate follows the visual cue"
+    );
+    // The thesis's rule (the estimate below 0.3 m) would have started the grasp here.
+    assert!(!fused.near(0.3), "one cue alone started the grasp");
+    // With the IR agreeing (0.25 m), it may.
+    let volts = ir.volts(Some(0.25));
+    for _ in 0..20 {
+        fused.update(volts, Some(0.28));
+    }
+    assert!(fused.near(0.3));
+}
+
+#[test]
+fn a_visual_cue_beyond_the_trusted_range_blocks_the_grasp_even_with_a_near_ir_reading() {
+    let ir = gripper_ir();
+    let mut fused = DistanceEstimator::new(DistanceMode::Fused, ir.clone());
+    let volts = ir.volts(Some(0.25));
+    // The IR sees something near (a distractor in the beam); the goal's apparent size says 2 m.
+    for _ in 0..20 {
+        fused.update(volts, Some(2.0));
+    }
+    assert!(!fused.near(0.3));
+}
