@@ -16,7 +16,7 @@ use super::{FurnitureKind, ScenarioError};
 pub type Range = [f64; 2];
 
 /// Everything the generator samples from.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct Distribution {
     /// The room around the support.
@@ -311,22 +311,6 @@ impl Default for NoiseDist {
             motion_blur_fraction: 0.3,
             motion_blur_s: [0.0, 0.05],
             motion_blur_samples: 4,
-        }
-    }
-}
-
-impl Default for Distribution {
-    fn default() -> Self {
-        Distribution {
-            room: RoomDist::default(),
-            support: SupportDist::default(),
-            goal: GoalDist::default(),
-            labels: LabelDist::default(),
-            start: StartDist::default(),
-            distractors: DistractorDist::default(),
-            obstacles: ObstacleDist::default(),
-            lighting: LightingDist::default(),
-            noise: NoiseDist::default(),
         }
     }
 }
