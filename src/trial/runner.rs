@@ -54,7 +54,7 @@ impl TrialOptions {
             stereo: None,
             max_time_s: 300.0,
             max_selections: 4,
-            method: Method::Generalized,
+            method: Method::Thesis,
         }
     }
 }
