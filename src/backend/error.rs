@@ -11,6 +11,9 @@ pub enum BackendError {
         /// Its value.
         value: f64,
     },
+    /// The keep-out monitor stopped the robot (latched until the operator releases it).
+    #[error(transparent)]
+    Safety(#[from] super::safety::SafetyStop),
     /// A device failed (lost connection, rejected command, physics blew up).
     #[error("device {device}: {message}")]
     Device {
@@ -24,6 +27,13 @@ pub enum BackendError {
 impl BackendError {
     /// True when the task cannot continue without the operator.
     pub fn is_fatal(&self) -> bool {
-        matches!(self, BackendError::Device { .. })
+        use super::safety::SafetyStop;
+        matches!(
+            self,
+            BackendError::Device { .. }
+                | BackendError::Safety(
+                    SafetyStop::KeepOut { .. } | SafetyStop::NonFiniteReading { .. }
+                )
+        )
     }
 }

@@ -1,0 +1,24 @@
+//! Safety that wraps the backend, never the task: the keep-out monitor.
+//!
+//! [`KeepOut`] wraps any [`Backend`](crate::backend::Backend), the simulator and the hardware
+//! alike, and stops everything (a protective stop, latched until the operator's
+//! [`KeepOut::release`]) before an arm link, the gripper or a held object comes within
+//! [`KeepOutConfig::keep_out_margin_m`] of the user's volumes (`user_link`'s lap, torso, shins
+//! and head) or the chair's own body (chassis, seat pan, backrest, footrest), judged from the
+//! MEASURED joint angles and the commanded rates (see [`KeepOut`] for the rule). The runner
+//! wraps it inside the [`Limiter`](crate::backend::Limiter): `Limiter<KeepOut<B>>`, so it
+//! judges the command the motors will get, after clamping.
+//!
+//! [`KeepOutShapes`] and [`min_clearance`] are the same geometry for a planner.
+
+mod clearance;
+mod error;
+mod keep_out;
+mod shapes;
+mod stop;
+
+pub use clearance::{min_clearance, Clearance};
+pub use error::SafetySetupError;
+pub use keep_out::{KeepOut, KeepOutConfig};
+pub use shapes::{HeldObject, KeepOutShapes, VolumeKind};
+pub use stop::SafetyStop;
