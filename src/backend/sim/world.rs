@@ -747,6 +747,38 @@ impl SimWorld {
         out
     }
 
+    /// Ground truth: for every arm and gripper link, its nearest user body volume, as (robot
+    /// link, user link, gap in m; 0 when they touch or overlap), sorted by link.
+    pub fn arm_user_clearances(&self) -> Vec<(String, String, f64)> {
+        let colliders = |keep: fn(&str) -> bool| {
+            self.robot_colliders
+                .iter()
+                .filter(move |(_, l)| keep(l))
+                .filter_map(|(h, l)| self.physics.colliders.get(*h).map(|c| (c, l)))
+        };
+        let moving = |l: &str| l.starts_with("arm_link_") || l.starts_with("gripper_");
+        let user = |l: &str| l.starts_with("user_");
+        let mut out: Vec<(String, String, f64)> = Vec::new();
+        for (a, link) in colliders(moving) {
+            for (b, user_link) in colliders(user) {
+                let d = rapier3d::parry::query::distance(
+                    a.position(),
+                    a.shape(),
+                    b.position(),
+                    b.shape(),
+                )
+                .map_or(0.0, |d| f64::from(d.distance));
+                match out.iter_mut().find(|(l, _, _)| l == link) {
+                    Some(entry) if d < entry.2 => *entry = (link.clone(), user_link.clone(), d),
+                    Some(_) => {}
+                    None => out.push((link.clone(), user_link.clone(), d)),
+                }
+            }
+        }
+        out.sort_by(|a, b| a.0.cmp(&b.0));
+        out
+    }
+
     fn body_pose(&self, h: RigidBodyHandle) -> Isometry3<f64> {
         self.physics
             .bodies
