@@ -11,8 +11,9 @@ use nalgebra::Vector3;
 use super::console_operator::ConsoleOperator;
 use super::CliError;
 use crate::backend::hw::{HardwareBackend, HwConfig};
+use crate::backend::safety::{KeepOut, KeepOutConfig};
 use crate::backend::sim::scene::Scenario;
-use crate::backend::{Backend, CameraFrame, Command, Limiter, LimiterConfig};
+use crate::backend::{Backend, BackendError, CameraFrame, Command, Limiter, LimiterConfig};
 use crate::control::approach::ApproachParams;
 use crate::control::distance::DistanceMode;
 use crate::control::operator::Operator;
@@ -155,6 +156,11 @@ pub fn run(model: RobotModel, args: &RunArgs) -> Result<(), CliError> {
         control_period_s: hw.control.period_s,
         ..LimiterConfig::default()
     };
+    let keep_out = KeepOutConfig {
+        control_period_s: hw.control.period_s,
+        ..KeepOutConfig::default()
+    };
+    let backend = KeepOut::new(backend, keep_out).map_err(BackendError::from)?;
     let mut robot = Limiter::new(backend, limits);
     let mut operator = ConsoleOperator::new(args.frame_out.clone());
     let mut last_frame: Option<CameraFrame> = None;

@@ -8,15 +8,16 @@ use std::path::Path;
 
 use super::runner::{drive, prepare, TrialError, TrialOptions, TrialOutcome, TrialPlant};
 use crate::backend::hw::{HardwareBackend, HwConfig};
+use crate::backend::safety::{KeepOut, KeepOutConfig};
 use crate::backend::sim::scene::Scenario;
 use crate::backend::sim::SimWorld;
 use crate::backend::{BackendError, Limiter, LimiterConfig};
 use crate::emulate::rig::{Rig, RigAddrs};
 use crate::model::RobotModel;
 
-/// The hardware path with its emulated robot.
+/// The hardware path with its emulated robot, behind the keep-out monitor and the Limiter.
 pub struct HilPlant {
-    robot: Limiter<HardwareBackend>,
+    robot: Limiter<KeepOut<HardwareBackend>>,
     rig: Rig,
 }
 
@@ -28,9 +29,9 @@ impl HilPlant {
 }
 
 impl TrialPlant for HilPlant {
-    type Robot = HardwareBackend;
+    type Robot = KeepOut<HardwareBackend>;
 
-    fn robot(&mut self) -> &mut Limiter<HardwareBackend> {
+    fn robot(&mut self) -> &mut Limiter<KeepOut<HardwareBackend>> {
         &mut self.robot
     }
 
@@ -87,6 +88,11 @@ pub fn start_hil(
         control_period_s: hw.control.period_s,
         ..LimiterConfig::default()
     };
+    let keep_out = KeepOutConfig {
+        control_period_s: hw.control.period_s,
+        ..KeepOutConfig::default()
+    };
+    let backend = KeepOut::new(backend, keep_out).map_err(BackendError::from)?;
     Ok((
         HilPlant {
             robot: Limiter::new(backend, limits),

@@ -29,6 +29,9 @@ pub enum FailureCause {
     NotDelivered,
     /// A backend fault stopped the robot.
     Fault,
+    /// The keep-out monitor stopped the arm short of the user or the chair (the detail names
+    /// the arm shape, the volume and the clearance).
+    KeepOut,
 }
 
 /// The time at which each phase began (s, simulated), in order.

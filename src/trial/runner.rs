@@ -1,6 +1,6 @@
 //! One automated go-to-and-pick-up trial in the simulator: the read -> update -> write loop at
-//! the control period with the Limiter always on, the scripted operator, and the judging of the
-//! outcome from ground truth.
+//! the control period with the Limiter and the keep-out monitor always on, the scripted
+//! operator, and the judging of the outcome from ground truth.
 
 use std::path::Path;
 
@@ -9,6 +9,7 @@ use nalgebra::{Isometry3, Point3, Vector3};
 use super::grasp_plan::{grasp_plan, GraspPlanError};
 use super::operator::{project, ScriptedOperator};
 use super::report::{FailureCause, PhaseTime, TrajectoryRow, TrialReport, VelocityRow, WeightsRow};
+use crate::backend::safety::{KeepOut, KeepOutConfig, SafetyStop, VolumeKind};
 use crate::backend::sim::scene::{GraspableObject, Scenario};
 use crate::backend::sim::{CameraConfig, CameraRig, SimBackend, SimWorld, CONTROL_PERIOD_S};
 use crate::backend::{Backend, BackendError, CameraFrame, Command, Limiter, LimiterConfig};
@@ -106,6 +107,14 @@ fn cause_of(halt: &HaltReason) -> FailureCause {
     }
 }
 
+/// The failure a backend error ends a trial with: a keep-out stop, or a fault.
+fn cause_of_error(e: &BackendError) -> FailureCause {
+    match e {
+        BackendError::Safety(SafetyStop::KeepOut { .. }) => FailureCause::KeepOut,
+        _ => FailureCause::Fault,
+    }
+}
+
 /// What a trial drives and judges: the robot behind the `Limiter`, and the simulated world
 /// behind it for ground truth (the controller never sees it).
 pub trait TrialPlant {
@@ -124,24 +133,25 @@ pub trait TrialPlant {
     }
 }
 
-/// The simulator as a trial plant.
+/// The simulator as a trial plant, behind the keep-out monitor and the Limiter.
 struct SimPlant {
-    robot: Limiter<SimBackend>,
+    robot: Limiter<KeepOut<SimBackend>>,
 }
 
 impl TrialPlant for SimPlant {
-    type Robot = SimBackend;
+    type Robot = KeepOut<SimBackend>;
 
-    fn robot(&mut self) -> &mut Limiter<SimBackend> {
+    fn robot(&mut self) -> &mut Limiter<KeepOut<SimBackend>> {
         &mut self.robot
     }
 
     fn with_world<R>(&self, f: impl FnOnce(&SimWorld) -> R) -> R {
-        f(self.robot.inner().world())
+        f(self.robot.inner().inner().world())
     }
 
     fn skipped_frame(&mut self, since_t_s: f64) -> Option<CameraFrame> {
         self.robot
+            .inner_mut()
             .inner_mut()
             .render_skipped(since_t_s)
             .unwrap_or_else(|e| {
@@ -253,15 +263,20 @@ pub fn run_trial_on(
             })
         })
     })?;
+    let keep_out = KeepOut::new(sim, KeepOutConfig::default()).map_err(BackendError::from)?;
     let mut plant = SimPlant {
-        robot: Limiter::new(sim, LimiterConfig::default()),
+        robot: Limiter::new(keep_out, LimiterConfig::default()),
     };
     let outcome = drive(model, &mut plant, setup, opts);
     tracing::info!(
-        frames = plant.robot.inner().frames_rendered(),
+        frames = plant.robot.inner().inner().frames_rendered(),
         "camera frames rendered"
     );
-    *rig = plant.robot.into_inner().into_rig();
+    if let Some((t_s, c)) = plant.robot.inner().closest(VolumeKind::User) {
+        tracing::info!(t_s, link = %c.link, volume = %c.volume, distance_m = c.distance_m,
+            "closest arm-user approach");
+    }
+    *rig = plant.robot.into_inner().into_inner().into_rig();
     Ok(outcome)
 }
 
@@ -305,7 +320,7 @@ pub fn drive_observed<P: TrialPlant>(
             Ok(o) => o,
             Err(e) => {
                 task.fault(t, e.to_string());
-                failure = Some((FailureCause::Fault, e.to_string()));
+                failure = Some((cause_of_error(&e), e.to_string()));
                 break;
             }
         };
@@ -360,7 +375,7 @@ pub fn drive_observed<P: TrialPlant>(
                                         .write(&jog_command(model, &obs.arm_q_rad, &jog))
                                 {
                                     task.fault(t, e.to_string());
-                                    failure = Some((FailureCause::Fault, e.to_string()));
+                                    failure = Some((cause_of_error(&e), e.to_string()));
                                     break;
                                 }
                                 continue;
@@ -400,7 +415,7 @@ pub fn drive_observed<P: TrialPlant>(
         command.camera_wanted = task.wants_frame(t + CONTROL_PERIOD_S);
         if let Err(e) = plant.robot().write(&command) {
             task.fault(t, e.to_string());
-            failure = Some((FailureCause::Fault, e.to_string()));
+            failure = Some((cause_of_error(&e), format!("{e} at {t:.2} s")));
             break;
         }
         observe(plant, task.phase(), t);
