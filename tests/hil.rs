@@ -370,3 +370,131 @@ fn hw_check_finds_the_emulated_devices_and_names_a_missing_one() {
     assert!(!run.status.success());
     assert!(stderr.contains("galil"), "{stderr}");
 }
+
+/// The keep-out monitor through the hardware path: the tool driven straight at the user's lap
+/// as fast as the joints go, through `HardwareBackend` -> TCP -> the emulated Galil, is
+/// stopped short of it (ground truth in the rig's world) and stays stopped. With
+/// `WMRA_TEST_BARE_LIMITER=1` the robot is driven behind the Limiter alone, and this fails.
+#[test]
+fn a_strike_at_the_lap_through_the_hardware_path_is_stopped_short_of_it() {
+    use wmra::backend::hw::HardwareBackend;
+    use wmra::backend::safety::{KeepOut, KeepOutConfig, SafetyStop};
+    use wmra::backend::sim::scene::Scenario;
+    use wmra::backend::{Backend, BackendError, Command, Limiter, LimiterConfig};
+    use wmra::emulate::rig::Rig;
+    use wmra::kinematics::{arm_frames, solve_wln, SrParams, Twist, UserWeights};
+    use wmra::trial::hil::loopback_addrs;
+
+    let _one = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let m = model();
+    let hw = config(&m);
+    let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/kitchen.toml");
+    let scenario = Scenario::load(&scene).unwrap();
+    let rig = Rig::start(
+        m.clone(),
+        &scenario,
+        scene.parent().unwrap(),
+        &hw,
+        loopback_addrs(),
+    )
+    .unwrap();
+    let backend = HardwareBackend::connect(m.clone(), rig.config_for(&hw)).unwrap();
+    let keep_out = KeepOutConfig {
+        control_period_s: hw.control.period_s,
+        ..KeepOutConfig::default()
+    };
+    let limits = LimiterConfig {
+        control_period_s: hw.control.period_s,
+        ..LimiterConfig::default()
+    };
+    enum Robot {
+        Guarded(Limiter<KeepOut<HardwareBackend>>),
+        Bare(Limiter<HardwareBackend>),
+    }
+    impl Robot {
+        fn read(&mut self) -> Result<wmra::backend::Observation, BackendError> {
+            match self {
+                Robot::Guarded(r) => r.read(),
+                Robot::Bare(r) => r.read(),
+            }
+        }
+        fn write(&mut self, c: &Command) -> Result<(), BackendError> {
+            match self {
+                Robot::Guarded(r) => r.write(c),
+                Robot::Bare(r) => r.write(c),
+            }
+        }
+    }
+    let mut robot = if std::env::var_os("WMRA_TEST_BARE_LIMITER").is_some() {
+        Robot::Bare(Limiter::new(backend, limits))
+    } else {
+        Robot::Guarded(Limiter::new(
+            KeepOut::new(backend, keep_out).unwrap(),
+            limits,
+        ))
+    };
+    // The nearest moving link to the user (the first link is fixed 6 cm from the shins).
+    let gap = || {
+        rig.with_world(|w, _| {
+            w.arm_user_clearances()
+                .into_iter()
+                .filter(|(l, _, _)| l != "arm_link_1")
+                .map(|(_, _, d)| d)
+                .fold(f64::INFINITY, f64::min)
+        })
+    };
+    let lap = m.arm_base_in_chair.inverse() * nalgebra::Point3::new(0.15, 0.0, 0.375);
+    let start = gap();
+    let (mut nearest, mut stop) = (start, None);
+    for tick in 0..300 {
+        let obs = robot.read().unwrap();
+        let p = arm_frames(&m.arm, &obs.arm_q_rad).tool.translation.vector;
+        let dir = (lap.coords - p).normalize() * 0.1;
+        let twist = Twist::new(dir.x, dir.y, dir.z, 0.0, 0.0, 0.0);
+        let s = solve_wln(
+            &m,
+            &obs.arm_q_rad,
+            &twist,
+            &UserWeights::arm_only(),
+            &SrParams::default(),
+        );
+        let fastest = (0..7).fold(0.0f64, |a, i| a.max(s.rates[i].abs()));
+        let command = Command {
+            arm_rates_rad_s: std::array::from_fn(|i| s.rates[i] / fastest * 0.2618),
+            ..Command::stop()
+        };
+        match robot.write(&command) {
+            Ok(()) => {}
+            Err(BackendError::Safety(e)) => {
+                stop.get_or_insert((e, tick));
+            }
+            Err(e) => panic!("{e}"),
+        }
+        nearest = nearest.min(gap());
+        let contacts = rig.with_world(|w, _| w.arm_user_contacts());
+        assert!(
+            contacts.is_empty(),
+            "hit the user at tick {tick}: {contacts:?}"
+        );
+        if stop.as_ref().is_some_and(|(_, at)| tick >= at + 20) {
+            break;
+        }
+    }
+    // Let the Galil's last jog settle, then look again.
+    std::thread::sleep(Duration::from_millis(200));
+    let rest = gap();
+    println!(
+        "HIL lap strike: clearance {start:.4} m at the start, {nearest:.4} m nearest, {rest:.4} m \
+         at rest; stop {stop:?}"
+    );
+    assert!(
+        matches!(stop, Some((SafetyStop::KeepOut { .. }, _))),
+        "{stop:?}"
+    );
+    assert!(nearest.min(rest) >= 0.01, "{nearest} {rest}");
+    let probe = HilPlantProbe::read_rig(&rig, &hw);
+    assert!(
+        probe.jogging.iter().all(|j| !j),
+        "axes still moving: {probe:?}"
+    );
+}
