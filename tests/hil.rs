@@ -408,8 +408,8 @@ fn a_strike_at_the_lap_through_the_hardware_path_is_stopped_short_of_it() {
         ..LimiterConfig::default()
     };
     enum Robot {
-        Guarded(Limiter<KeepOut<HardwareBackend>>),
-        Bare(Limiter<HardwareBackend>),
+        Guarded(Box<Limiter<KeepOut<HardwareBackend>>>),
+        Bare(Box<Limiter<HardwareBackend>>),
     }
     impl Robot {
         fn read(&mut self) -> Result<wmra::backend::Observation, BackendError> {
@@ -426,12 +426,10 @@ fn a_strike_at_the_lap_through_the_hardware_path_is_stopped_short_of_it() {
         }
     }
     let mut robot = if std::env::var_os("WMRA_TEST_BARE_LIMITER").is_some() {
-        Robot::Bare(Limiter::new(backend, limits))
+        Robot::Bare(Box::new(Limiter::new(backend, limits)))
     } else {
-        Robot::Guarded(Limiter::new(
-            KeepOut::new(backend, keep_out).unwrap(),
-            limits,
-        ))
+        let guarded = Limiter::new(KeepOut::new(backend, keep_out).unwrap(), limits);
+        Robot::Guarded(Box::new(guarded))
     };
     // The nearest moving link to the user (the first link is fixed 6 cm from the shins).
     let gap = || {

@@ -102,7 +102,7 @@ impl World for SimBackend {
 
 /// The robot as the runner wraps it, or behind the Limiter alone (`WMRA_TEST_BARE_LIMITER`).
 enum Robot<B: Backend> {
-    Guarded(Limiter<KeepOut<B>>),
+    Guarded(Box<Limiter<KeepOut<B>>>),
     Bare(Limiter<B>),
 }
 
@@ -112,7 +112,7 @@ impl<B: Backend + World> Robot<B> {
             Robot::Bare(Limiter::new(inner, LimiterConfig::default()))
         } else {
             let k = KeepOut::new(inner, KeepOutConfig::default()).unwrap();
-            Robot::Guarded(Limiter::new(k, LimiterConfig::default()))
+            Robot::Guarded(Box::new(Limiter::new(k, LimiterConfig::default())))
         }
     }
 

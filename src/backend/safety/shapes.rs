@@ -183,11 +183,12 @@ fn point(v: Vector) -> Point3<f64> {
     Point3::new(f64::from(v.x), f64::from(v.y), f64::from(v.z))
 }
 
-/// Every `<collision>` of the URDF as the loader builds it, per link in URDF order: the shape,
-/// its pose in the link, and its name (see [`KeepOutShapes`]).
-fn urdf_shapes(
-    model: &RobotModel,
-) -> Result<Vec<Vec<(String, Isometry3<f64>, SharedShape)>>, SafetySetupError> {
+/// One `<collision>` as the loader builds it: its name (see [`KeepOutShapes`]), its pose in
+/// its link, its shape.
+type LinkShape = (String, Isometry3<f64>, SharedShape);
+
+/// Every `<collision>` of the URDF as the loader builds it, per link in URDF order.
+fn urdf_shapes(model: &RobotModel) -> Result<Vec<Vec<LinkShape>>, SafetySetupError> {
     let mut urdf = model.urdf.clone();
     // One free body per link: only the shapes and their poses in their links are wanted.
     urdf.joints.clear();
