@@ -11,8 +11,9 @@ use nalgebra::Vector3;
 use super::console_operator::ConsoleOperator;
 use super::CliError;
 use crate::backend::hw::{HardwareBackend, HwConfig};
+use crate::backend::safety::{KeepOut, KeepOutConfig};
 use crate::backend::sim::scene::Scenario;
-use crate::backend::{CameraFrame, Limiter, LimiterConfig, Observation};
+use crate::backend::{BackendError, CameraFrame, Limiter, LimiterConfig, Observation};
 use crate::control::approach::ApproachParams;
 use crate::control::distance::DistanceMode;
 use crate::control::session::{Cycle, End, Judge, Session};
@@ -194,6 +195,11 @@ pub fn run(model: RobotModel, args: &RunArgs) -> Result<(), CliError> {
         control_period_s: hw.control.period_s,
         ..LimiterConfig::default()
     };
+    let keep_out = KeepOutConfig {
+        control_period_s: hw.control.period_s,
+        ..KeepOutConfig::default()
+    };
+    let backend = KeepOut::new(backend, keep_out).map_err(BackendError::from)?;
     let mut robot = Limiter::new(backend, limits);
     let mut operator = ConsoleOperator::new(args.frame_out.clone());
     let mut session = Session::new(&model, task, limits.control_period_s);

@@ -9,6 +9,7 @@ use std::path::Path;
 use super::plant::TrialPlant;
 use super::runner::{drive, prepare, TrialError, TrialOptions, TrialOutcome, TrialSetup};
 use crate::backend::hw::{HardwareBackend, HwConfig};
+use crate::backend::safety::{KeepOut, KeepOutConfig};
 use crate::backend::sim::scene::Scenario;
 use crate::backend::sim::SimWorld;
 use crate::backend::{BackendError, Limiter, LimiterConfig};
@@ -18,7 +19,7 @@ use crate::model::RobotModel;
 
 /// The hardware path with its emulated robot.
 pub struct HilPlant {
-    robot: Limiter<HardwareBackend>,
+    robot: Limiter<KeepOut<HardwareBackend>>,
     rig: Rig,
 }
 
@@ -30,9 +31,9 @@ impl HilPlant {
 }
 
 impl Plant for HilPlant {
-    type Robot = HardwareBackend;
+    type Robot = KeepOut<HardwareBackend>;
 
-    fn robot(&mut self) -> &mut Limiter<HardwareBackend> {
+    fn robot(&mut self) -> &mut Limiter<KeepOut<HardwareBackend>> {
         &mut self.robot
     }
 }
@@ -96,6 +97,11 @@ pub fn start_hil(
         control_period_s: hw.control.period_s,
         ..LimiterConfig::default()
     };
+    let keep_out = KeepOutConfig {
+        control_period_s: hw.control.period_s,
+        ..KeepOutConfig::default()
+    };
+    let backend = KeepOut::new(backend, keep_out).map_err(BackendError::from)?;
     Ok((
         HilPlant {
             robot: Limiter::new(backend, limits),

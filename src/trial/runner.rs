@@ -12,6 +12,7 @@ use super::operator::ScriptedOperator;
 use super::plant::TrialPlant;
 use super::recorders::{AfterWrite, PhaseFrames, Trajectory};
 use super::report::{FailureCause, PhaseTime, TrajectoryRow, TrialReport};
+use crate::backend::safety::{KeepOut, KeepOutConfig, SafetyStop, VolumeKind};
 use crate::backend::sim::scene::{GraspableObject, Scenario};
 use crate::backend::sim::{CameraConfig, CameraRig, SimBackend, SimWorld};
 use crate::backend::{BackendError, CameraFrame, Limiter, LimiterConfig};
@@ -101,26 +102,35 @@ fn cause_of(halt: &HaltReason) -> FailureCause {
     }
 }
 
-/// The simulator as a trial plant.
+/// The failure a backend error ends a trial with: a keep-out stop, or a fault.
+fn cause_of_error(e: &BackendError) -> FailureCause {
+    match e {
+        BackendError::Safety(SafetyStop::KeepOut { .. }) => FailureCause::KeepOut,
+        _ => FailureCause::Fault,
+    }
+}
+
+/// The simulator as a trial plant, behind the keep-out monitor and the Limiter.
 struct SimPlant {
-    robot: Limiter<SimBackend>,
+    robot: Limiter<KeepOut<SimBackend>>,
 }
 
 impl Plant for SimPlant {
-    type Robot = SimBackend;
+    type Robot = KeepOut<SimBackend>;
 
-    fn robot(&mut self) -> &mut Limiter<SimBackend> {
+    fn robot(&mut self) -> &mut Limiter<KeepOut<SimBackend>> {
         &mut self.robot
     }
 }
 
 impl TrialPlant for SimPlant {
     fn with_world<R>(&self, f: impl FnOnce(&SimWorld) -> R) -> R {
-        f(self.robot.inner().world())
+        f(self.robot.inner().inner().world())
     }
 
     fn skipped_frame(&mut self, since_t_s: f64) -> Option<CameraFrame> {
         self.robot
+            .inner_mut()
             .inner_mut()
             .render_skipped(since_t_s)
             .unwrap_or_else(|e| {
@@ -241,15 +251,20 @@ pub fn run_trial_on(
             })
         },
     )?;
+    let keep_out = KeepOut::new(sim, KeepOutConfig::default()).map_err(BackendError::from)?;
     let mut plant = SimPlant {
-        robot: Limiter::new(sim, LimiterConfig::default()),
+        robot: Limiter::new(keep_out, LimiterConfig::default()),
     };
     let outcome = drive(model, &mut plant, setup, opts);
     tracing::info!(
-        frames = plant.robot.inner().frames_rendered(),
+        frames = plant.robot.inner().inner().frames_rendered(),
         "camera frames rendered"
     );
-    *rig = plant.robot.into_inner().into_rig();
+    if let Some((t_s, c)) = plant.robot.inner().closest(VolumeKind::User) {
+        tracing::info!(t_s, link = %c.link, volume = %c.volume, distance_m = c.distance_m,
+            "closest arm-user approach");
+    }
+    *rig = plant.robot.into_inner().into_inner().into_rig();
     Ok(outcome)
 }
 
@@ -307,7 +322,7 @@ pub fn drive_with<P: TrialPlant>(
     let t = session.t_s();
     let task = session.into_task();
     let failure = match end {
-        End::Fault(e) => Some((FailureCause::Fault, e.to_string())),
+        End::Fault(e) => Some((cause_of_error(&e), format!("{e} at {t:.2} s"))),
         // Out of selections: the last halt's cause; else the goal was out of view.
         End::GaveUp(reason) => Some(match task.phase() {
             _ if !operator.out_of_selections() => (FailureCause::TargetLost, reason),
