@@ -1,6 +1,7 @@
 //! `KeepOut`: the backend wrapper that stops the arm before it reaches the user or the chair.
 
-use super::clearance::{signed_distance, Clearance};
+use super::clearance::Clearance;
+use super::distance::signed_distance;
 use super::shapes::{HeldObject, KeepOutShapes, VolumeKind};
 use super::{SafetySetupError, SafetyStop};
 use crate::backend::{Backend, BackendError, Command, GripperCommand, Observation};

@@ -12,6 +12,7 @@
 //! [`KeepOutShapes`] and [`min_clearance`] are the same geometry for a planner.
 
 mod clearance;
+mod distance;
 mod error;
 mod keep_out;
 mod shapes;

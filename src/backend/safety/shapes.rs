@@ -479,7 +479,7 @@ impl KeepOutShapes {
                 let d: Vec<f64> = samples
                     .iter()
                     .map(|poses| {
-                        super::clearance::signed_distance(
+                        super::distance::signed_distance(
                             &poses[a],
                             &shape.shape,
                             &volume.pose,
