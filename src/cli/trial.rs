@@ -35,10 +35,9 @@ pub struct TrialArgs {
     /// potential field beside the platform IR sensors.
     #[arg(long)]
     pub stereo: bool,
-    /// Controller: `thesis` (Pence 2011 as written, with the shipped-scene departures) or
-    /// `generalized` (the departures for generated rooms in docs/controller.md; it still fails
-    /// 2 of 4 shelf trials, so it is not the default yet).
-    #[arg(long, default_value = "thesis", value_parser = ["generalized", "thesis"])]
+    /// Controller: `generalized` (the departures for generated rooms in docs/controller.md) or
+    /// `thesis` (Pence 2011 as written, with the shipped-scene departures).
+    #[arg(long, default_value = "generalized", value_parser = ["generalized", "thesis"])]
     pub method: String,
     /// Backend: `sim` (the simulator, as fast as it runs) or `hw` (the hardware backend, in real
     /// time, against the devices of `--config`; with an `[emulator]` section, against
@@ -71,9 +70,10 @@ fn trial_options(
     if distance == "ir-only" {
         opts.distance_mode = DistanceMode::IrOnly;
     }
-    if method == "thesis" {
-        opts.method = Method::Thesis;
-    }
+    opts.method = match method {
+        "generalized" => Method::Generalized,
+        _ => Method::Thesis,
+    };
     if stereo {
         let left = model
             .sensors
@@ -196,7 +196,7 @@ pub struct TrialsArgs {
     #[arg(long)]
     pub stereo: bool,
     /// Controller: `generalized` or `thesis` (see `wmra trial --method`).
-    #[arg(long, default_value = "thesis", value_parser = ["generalized", "thesis"])]
+    #[arg(long, default_value = "generalized", value_parser = ["generalized", "thesis"])]
     pub method: String,
     /// Run N generated scenes instead of `--scene` (seeds `--seed`..`--seed` + N - 1, one
     /// trial each; see `wmra scenes generate`).

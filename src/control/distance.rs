@@ -22,9 +22,12 @@ const IR_WEIGHT: f64 = 0.6;
 /// Low-pass factor applied to successive estimates (0 = frozen, 1 = no filtering).
 const SMOOTHING: f64 = 0.5;
 
-/// The grasp may begin only while no trusted cue reads farther than this (m): beyond it the
-/// gripper is not near the goal whatever another cue says.
-pub const TRUSTED_FAR_M: f64 = 0.6;
+/// The grasp may begin only while the apparent-size cue reads no farther than this (m). It is
+/// loose because the cue reads far when CamShift tracks only part of the face (the background-
+/// weighted histogram drops the label's colours that the scene shares: the shelf's crackers read
+/// 0.65 m with the IR at 0.28 m), and tight enough that an IR beam on something near while the
+/// goal is metres away cannot start the grasp.
+pub const TRUSTED_FAR_M: f64 = 1.0;
 
 /// Running distance estimate (m).
 #[derive(Debug, Clone)]
@@ -72,7 +75,7 @@ impl DistanceEstimator {
     /// 0.3 m with the goal 3 m away and the IR reading nothing; with this rule that cannot start
     /// the grasp. (The apparent size is not required to agree closely: a track that covers
     /// part of the face reads farther than the IR, as the kitchen's cereal box did at 0.47 m
-    /// against the IR's 0.27 m.)
+    /// against the IR's 0.27 m, and the shelf's crackers at 0.65 m against 0.28 m.)
     pub fn near(&self, threshold_m: f64) -> bool {
         let Some(z) = self.estimate_m else {
             return false;

@@ -7,15 +7,15 @@
 #[serde(rename_all = "snake_case")]
 pub enum Method {
     /// Pence (2011) as written: CamShift on a hue histogram (Appendix A), the grasp phase
-    /// entered on the distance estimate alone. The default while the generalized method still
-    /// fails shipped shelf trials.
-    #[default]
+    /// entered on the distance estimate alone.
     Thesis,
     /// The departures that generalize: CamShift on a background-weighted hue-saturation
     /// histogram ([`ColourModel::HueSaturationBackground`](crate::vision::ColourModel)); the
     /// grasp, and the arm finishing the approach alone, only once the IR and the apparent size
     /// agree ([`DistanceEstimator::near`](super::distance::DistanceEstimator::near)); a halt
-    /// that asks for a re-selection when the cues stay apart near the goal.
+    /// that asks for a re-selection when the cues stay apart near the goal; the grasp servoed
+    /// on the CamShift region and the gripper IR when SIFT finds too few matches.
+    #[default]
     Generalized,
 }
 

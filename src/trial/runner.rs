@@ -55,7 +55,7 @@ impl TrialOptions {
             stereo: None,
             max_time_s: 300.0,
             max_selections: 4,
-            method: Method::Thesis,
+            method: Method::Generalized,
         }
     }
 }
