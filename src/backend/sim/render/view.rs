@@ -29,6 +29,6 @@ pub struct RenderedFrame {
     /// Colour, 3 bytes (sRGB-encoded R, G, B) per pixel, `width_px * height_px * 3` bytes.
     pub rgb: Vec<u8>,
     /// Depth per pixel: z of the surface in the optical frame (m); `f32::INFINITY` where nothing
-    /// was drawn. Empty from [`Renderer::render_colour`].
+    /// was drawn. Empty from [`Renderer::render_colour`](super::Renderer::render_colour).
     pub depth_m: Vec<f32>,
 }
