@@ -11,9 +11,9 @@ use nalgebra::Vector3;
 use super::console_operator::ConsoleOperator;
 use super::CliError;
 use crate::backend::hw::{HardwareBackend, HwConfig};
-use crate::backend::safety::{KeepOut, KeepOutConfig};
+use crate::backend::safety::guarded;
 use crate::backend::sim::scene::Scenario;
-use crate::backend::{BackendError, CameraFrame, Limiter, LimiterConfig, Observation};
+use crate::backend::{CameraFrame, Observation};
 use crate::control::approach::ApproachParams;
 use crate::control::distance::DistanceMode;
 use crate::control::session::{Cycle, End, Judge, Session};
@@ -191,18 +191,9 @@ pub fn run(model: RobotModel, args: &RunArgs) -> Result<(), CliError> {
             .map_err(|e| usage("Ctrl-C", e))?;
     }
     let backend = HardwareBackend::connect(model.clone(), hw.clone())?;
-    let limits = LimiterConfig {
-        control_period_s: hw.control.period_s,
-        ..LimiterConfig::default()
-    };
-    let keep_out = KeepOutConfig {
-        control_period_s: hw.control.period_s,
-        ..KeepOutConfig::default()
-    };
-    let backend = KeepOut::new(backend, keep_out).map_err(BackendError::from)?;
-    let mut robot = Limiter::new(backend, limits);
+    let mut robot = guarded(backend, hw.control.period_s)?;
     let mut operator = ConsoleOperator::new(args.frame_out.clone());
-    let mut session = Session::new(&model, task, limits.control_period_s);
+    let mut session = Session::new(&model, task, hw.control.period_s);
     let mut judge = UntilDone { interrupted };
     eprintln!("running; Ctrl-C stops the robot and exits");
     let end = session.run(&mut robot, &mut operator, &mut [], &mut judge);

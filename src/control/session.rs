@@ -235,12 +235,6 @@ impl<'m> Session<'m> {
         if let Err(e) = plant.robot().write(&command) {
             return ControlFlow::Break(self.fault(e));
         }
-        let cycle = Cycle {
-            obs: &obs,
-            step: &step,
-            command: &command,
-            task: &self.task,
-        };
         for o in observers.iter_mut() {
             o.written(&cycle, plant);
         }

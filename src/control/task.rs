@@ -23,7 +23,7 @@ use super::stereo_obstacles::StereoObstacles;
 use crate::backend::ir_model::IrSensorModel;
 use crate::backend::{CameraFrame, Command, GripperCommand, Observation};
 use crate::kinematics::{solve_wln, tool_pose, SrParams, Twist, UserWeights};
-use crate::model::{scaled_intrinsics, CameraIntrinsics, RobotModel};
+use crate::model::{scaled_intrinsics, CameraIntrinsics, RobotModel, ARM_DOF};
 use crate::vision::homography_pose::goal_view_yaw;
 use crate::vision::{
     camera_twist_to_tool, match_goal, CamShiftTracker, ColourModel, GoalImage, IbvsController,
@@ -736,17 +736,10 @@ impl TaskMachine {
             };
         };
         self.log_twist(obs.t_s, &twist);
-        let arm_only = UserWeights::arm_only();
-        let sol = solve_wln(
-            model,
-            &obs.arm_q_rad,
-            &twist,
-            &arm_only,
-            &SrParams::default(),
-        );
+        let rates = arm_only_rates(model, &obs.arm_q_rad, &twist);
         let elbow = elbow_lift_rates(&model.arm, &obs.arm_q_rad);
         Command {
-            arm_rates_rad_s: std::array::from_fn(|i| sol.rates[i] + elbow[i]),
+            arm_rates_rad_s: std::array::from_fn(|i| rates[i] + elbow[i]),
             gripper: GripperCommand::Open,
             ..Command::stop()
         }
@@ -820,22 +813,15 @@ impl TaskMachine {
                 ..Command::stop()
             };
         }
-        let t = camera_twist_to_tool(twist_camera, &cam);
         let tool = tool_pose(&model.arm, &obs.arm_q_rad);
-        let v = tool.rotation * Vector3::new(t[0], t[1], t[2]);
-        let w =
-            level_correction(&tool.rotation, 1.0) + tool.rotation * Vector3::new(t[3], t[4], t[5]);
-        let twist = Twist::new(v.x, v.y, v.z, w.x, w.y, w.z);
+        let mut twist = camera_twist_in_arm_base(&tool, &cam, twist_camera);
+        let level = level_correction(&tool.rotation, 1.0);
+        for k in 0..3 {
+            twist[3 + k] += level[k];
+        }
         self.log_twist(obs.t_s, &twist);
-        let sol = solve_wln(
-            model,
-            &obs.arm_q_rad,
-            &twist,
-            &UserWeights::arm_only(),
-            &SrParams::default(),
-        );
         Command {
-            arm_rates_rad_s: std::array::from_fn(|i| sol.rates[i]),
+            arm_rates_rad_s: arm_only_rates(model, &obs.arm_q_rad, &twist),
             gripper: GripperCommand::Open,
             ..Command::stop()
         }
@@ -899,11 +885,12 @@ impl TaskMachine {
             return None;
         }
         let camera_in_tool = camera_in_tool(model)?;
-        let t = camera_twist_to_tool(out.twist_camera, &camera_in_tool);
         let tool = tool_pose(&model.arm, &obs.arm_q_rad);
-        let v = tool.rotation * Vector3::new(t[0], t[1], t[2]);
-        let w = tool.rotation * Vector3::new(t[3], t[4], t[5]);
-        Some(Twist::new(v.x, v.y, v.z, w.x, w.y, w.z))
+        Some(camera_twist_in_arm_base(
+            &tool,
+            &camera_in_tool,
+            out.twist_camera,
+        ))
     }
 
     /// One IBVS cycle of the grasp on the matched points: at the standoff with the yaw back to
@@ -1053,6 +1040,32 @@ impl TaskMachine {
         }
         command
     }
+}
+
+/// A camera twist (optical frame: m/s, rad/s) as the tool twist in the arm-base frame, the tool
+/// at `tool` (arm-base frame) and the camera at `camera_in_tool`.
+fn camera_twist_in_arm_base(
+    tool: &Isometry3<f64>,
+    camera_in_tool: &Isometry3<f64>,
+    twist_camera: [f64; 6],
+) -> Twist {
+    let t = camera_twist_to_tool(twist_camera, camera_in_tool);
+    let v = tool.rotation * Vector3::new(t[0], t[1], t[2]);
+    let w = tool.rotation * Vector3::new(t[3], t[4], t[5]);
+    Twist::new(v.x, v.y, v.z, w.x, w.y, w.z)
+}
+
+/// The arm's joint rates (rad/s) for the tool twist `twist` (arm-base frame) with the chair
+/// locked: the WLN (eq. 2.13) with arm-only weights.
+fn arm_only_rates(model: &RobotModel, q: &[f64; ARM_DOF], twist: &Twist) -> [f64; ARM_DOF] {
+    let sol = solve_wln(
+        model,
+        q,
+        twist,
+        &UserWeights::arm_only(),
+        &SrParams::default(),
+    );
+    std::array::from_fn(|i| sol.rates[i])
 }
 
 /// The median of `values` (`None` when empty).

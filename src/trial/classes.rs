@@ -83,12 +83,12 @@ pub fn scene_classes(s: &Scenario) -> [String; 7] {
 
 /// Success by class: per class, per value, `successes / trials` and the failure causes.
 pub fn class_table(trials: &[(&Scenario, &TrialReport)]) -> String {
+    let classes: Vec<[String; 7]> = trials.iter().map(|(s, _)| scene_classes(s)).collect();
     let mut out = String::new();
     for (k, name) in CLASS_NAMES.iter().enumerate() {
-        let mut by: BTreeMap<String, (usize, usize, BTreeMap<String, usize>)> = BTreeMap::new();
-        for (s, r) in trials {
-            let v = scene_classes(s)[k].clone();
-            let e = by.entry(v).or_default();
+        let mut by: BTreeMap<&str, (usize, usize, BTreeMap<String, usize>)> = BTreeMap::new();
+        for ((_, r), c) in trials.iter().zip(&classes) {
+            let e = by.entry(c[k].as_str()).or_default();
             e.0 += 1;
             if r.success {
                 e.1 += 1;

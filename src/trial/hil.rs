@@ -9,10 +9,10 @@ use std::path::Path;
 use super::plant::TrialPlant;
 use super::runner::{drive, prepare, TrialError, TrialOptions, TrialOutcome, TrialSetup};
 use crate::backend::hw::{HardwareBackend, HwConfig};
-use crate::backend::safety::{KeepOut, KeepOutConfig};
+use crate::backend::safety::{guarded, KeepOut};
 use crate::backend::sim::scene::Scenario;
 use crate::backend::sim::SimWorld;
-use crate::backend::{BackendError, Limiter, LimiterConfig};
+use crate::backend::{BackendError, Limiter};
 use crate::control::session::Plant;
 use crate::emulate::rig::{Rig, RigAddrs};
 use crate::model::RobotModel;
@@ -93,18 +93,9 @@ pub fn start_hil(
         |pose| rig.render_at(pose),
     )?;
     let backend = HardwareBackend::connect(model.clone(), rig.config_for(hw))?;
-    let limits = LimiterConfig {
-        control_period_s: hw.control.period_s,
-        ..LimiterConfig::default()
-    };
-    let keep_out = KeepOutConfig {
-        control_period_s: hw.control.period_s,
-        ..KeepOutConfig::default()
-    };
-    let backend = KeepOut::new(backend, keep_out).map_err(BackendError::from)?;
     Ok((
         HilPlant {
-            robot: Limiter::new(backend, limits),
+            robot: guarded(backend, hw.control.period_s)?,
             rig,
         },
         setup,

@@ -12,10 +12,10 @@ use super::operator::ScriptedOperator;
 use super::plant::TrialPlant;
 use super::recorders::{AfterWrite, PhaseFrames, Trajectory};
 use super::report::{FailureCause, PhaseTime, TrajectoryRow, TrialReport};
-use crate::backend::safety::{KeepOut, KeepOutConfig, SafetyStop, VolumeKind};
+use crate::backend::safety::{guarded, KeepOut, SafetyStop, VolumeKind};
 use crate::backend::sim::scene::{GraspableObject, Scenario};
-use crate::backend::sim::{CameraConfig, CameraRig, SimBackend, SimWorld};
-use crate::backend::{BackendError, CameraFrame, Limiter, LimiterConfig};
+use crate::backend::sim::{CameraConfig, CameraRig, SimBackend, SimWorld, CONTROL_PERIOD_S};
+use crate::backend::{BackendError, CameraFrame, Limiter};
 use crate::control::approach::ApproachParams;
 use crate::control::distance::DistanceMode;
 use crate::control::log::{VelocityRow, WeightsRow};
@@ -251,9 +251,8 @@ pub fn run_trial_on(
             })
         },
     )?;
-    let keep_out = KeepOut::new(sim, KeepOutConfig::default()).map_err(BackendError::from)?;
     let mut plant = SimPlant {
-        robot: Limiter::new(keep_out, LimiterConfig::default()),
+        robot: guarded(sim, CONTROL_PERIOD_S)?,
     };
     let outcome = drive(model, &mut plant, setup, opts);
     tracing::info!(

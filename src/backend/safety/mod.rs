@@ -14,12 +14,14 @@
 mod clearance;
 mod distance;
 mod error;
+mod guarded;
 mod keep_out;
 mod shapes;
 mod stop;
 
 pub use clearance::{min_clearance, Clearance};
 pub use error::SafetySetupError;
+pub use guarded::guarded;
 pub use keep_out::{KeepOut, KeepOutConfig};
 pub use shapes::{HeldObject, KeepOutShapes, VolumeKind};
 pub use stop::SafetyStop;

@@ -55,6 +55,27 @@ fn pick<'a, T>(rng: &mut ChaCha8Rng, items: &'a [T]) -> &'a T {
     &items[rng.random_range(0..items.len())]
 }
 
+/// An upright object `across_m` wide across the paddles and `height_m` tall (m): a box
+/// `along_m` deep along the approach when given, else a cylinder; with the radius of its
+/// footprint's bounding circle (m).
+fn upright(along_m: Option<f64>, across_m: f64, height_m: f64) -> (ObjectShape, f64) {
+    match along_m {
+        Some(along) => (
+            ObjectShape::Box {
+                size_m: [along, across_m, height_m],
+            },
+            0.5 * along.hypot(across_m),
+        ),
+        None => (
+            ObjectShape::Cylinder {
+                radius_m: 0.5 * across_m,
+                height_m,
+            },
+            0.5 * across_m,
+        ),
+    }
+}
+
 /// A point and a yaw in the support frame, moved to the world.
 struct Place {
     /// Rotation of the room (rad).
@@ -161,23 +182,8 @@ impl Distribution {
         let across = draw(rng, g.across_m);
         let height = draw(rng, g.height_m);
         let is_box = rng.random_range(0.0..1.0) < g.box_fraction;
-        let (shape, radius) = if is_box {
-            let along = draw(rng, g.depth_m);
-            (
-                ObjectShape::Box {
-                    size_m: [along, across, height],
-                },
-                0.5 * along.hypot(across),
-            )
-        } else {
-            (
-                ObjectShape::Cylinder {
-                    radius_m: 0.5 * across,
-                    height_m: height,
-                },
-                0.5 * across,
-            )
-        };
+        let along = is_box.then(|| draw(rng, g.depth_m));
+        let (shape, radius) = upright(along, across, height);
         // Paddles and the gripper need room beside a goal in a shelf.
         let side_room = if kind == FurnitureKind::Shelf {
             0.12
@@ -221,23 +227,9 @@ impl Distribution {
         for k in 0..draw_count(rng, dd.count) {
             let across = rng.random_range(0.04..0.10);
             let h = rng.random_range(0.08..0.30);
-            let (shape, radius) = if rng.random_range(0.0..1.0) < 0.5 {
-                let along = rng.random_range(0.04..0.15);
-                (
-                    ObjectShape::Box {
-                        size_m: [along, across, h],
-                    },
-                    0.5 * along.hypot(across),
-                )
-            } else {
-                (
-                    ObjectShape::Cylinder {
-                        radius_m: 0.5 * across,
-                        height_m: h,
-                    },
-                    0.5 * across,
-                )
-            };
+            let is_box = rng.random_range(0.0..1.0) < 0.5;
+            let along = is_box.then(|| rng.random_range(0.04..0.15));
+            let (shape, radius) = upright(along, across, h);
             let texture = if rng.random_range(0.0..1.0) < dd.same_label_fraction {
                 goal_texture.clone()
             } else {
