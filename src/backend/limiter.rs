@@ -42,7 +42,11 @@ pub struct LimiterReport {
 /// Wraps a backend: rejects non-finite commands (stopping the robot), clamps joint rates to the
 /// URDF velocity limits and the chair to its speed limits, stops a joint that would cross its
 /// position limit within the next period, and zeroes everything when no command arrives for
-/// `watchdog_periods` control periods.
+/// `watchdog_periods` control periods. Every arm joint is held at rate 0 while any joint's
+/// latest reading is NaN or infinite, and before the first reading: where the arm is, is
+/// unknown. Every reading limits the last command again from the new angles and writes it if
+/// that changed it: the motors keep the last command until the next, which may come late or
+/// not at all, so it must not carry a joint past its limit meanwhile.
 pub struct Limiter<B: Backend> {
     inner: B,
     config: LimiterConfig,
@@ -51,6 +55,8 @@ pub struct Limiter<B: Backend> {
     last_obs_t: Option<f64>,
     /// Observation time at which the latest command arrived (s).
     last_command_t: Option<f64>,
+    /// The latest command written to the wrapped backend.
+    last_sent: Option<Command>,
     report: LimiterReport,
 }
 
@@ -63,6 +69,7 @@ impl<B: Backend> Limiter<B> {
             last_q: None,
             last_obs_t: None,
             last_command_t: None,
+            last_sent: None,
             report: LimiterReport::default(),
         }
     }
@@ -102,6 +109,11 @@ impl<B: Backend> Limiter<B> {
             let clamped = rate.clamp(-limits.velocity, limits.velocity);
             report.clamped |= clamped != *rate;
             *rate = clamped;
+            if !self.last_q.is_some_and(|q| q.iter().all(|x| x.is_finite())) {
+                report.joint_stopped |= *rate != 0.0;
+                *rate = 0.0;
+                continue;
+            }
             if let Some(q) = self.last_q {
                 let next = q[i] + *rate * self.config.control_period_s;
                 let toward_upper = *rate > 0.0 && next >= limits.upper;
@@ -113,7 +125,9 @@ impl<B: Backend> Limiter<B> {
                     } else {
                         (limits.lower - q[i]).min(0.0)
                     };
-                    *rate = room / self.config.control_period_s;
+                    // (The quotient may round a hair past the rate it replaces.)
+                    *rate = (room / self.config.control_period_s)
+                        .clamp(-limits.velocity, limits.velocity);
                     report.joint_stopped = true;
                 }
             }
@@ -146,7 +160,24 @@ impl<B: Backend> Backend for Limiter<B> {
                 ..LimiterReport::default()
             };
             tracing::warn!(silent_for, "watchdog: no command in time, stopping");
+            self.last_sent = Some(Command::stop());
             self.inner.write(&Command::stop())?;
+        } else if let Some(last) = self.last_sent {
+            // The motors keep the last command until the next: keep it within the limits from
+            // where the arm is now, in case no command comes this period.
+            let (again, report) = self.limit(&last);
+            if again != last {
+                self.report = report;
+                self.last_sent = Some(again);
+                if let Err(e) = self.inner.write(&again) {
+                    self.last_sent = Some(Command::stop());
+                    // A protective stop of an inner layer is latched there and answers the
+                    // next command; anything else is this reading's error.
+                    if !matches!(e, BackendError::Safety(_)) {
+                        return Err(e);
+                    }
+                }
+            }
         }
         Ok(obs)
     }
@@ -154,12 +185,17 @@ impl<B: Backend> Backend for Limiter<B> {
     fn write(&mut self, command: &Command) -> Result<(), BackendError> {
         if let Some((field, value)) = command.first_non_finite() {
             self.report = LimiterReport::default();
+            self.last_sent = Some(Command::stop());
             self.inner.write(&Command::stop())?;
             return Err(BackendError::NonFinite { field, value });
         }
         let (limited, report) = self.limit(command);
         self.report = report;
         self.last_command_t = self.last_obs_t;
-        self.inner.write(&limited)
+        let written = self.inner.write(&limited);
+        // A refused command (a protective stop, a device fault) left the robot stopped.
+        let sent = if written.is_ok() { limited } else { Command::stop() };
+        self.last_sent = Some(sent);
+        written
     }
 }
