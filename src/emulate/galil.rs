@@ -2,7 +2,10 @@
 //!
 //! [`GalilEmulator`] accepts any number of connections, each on its own thread, and answers
 //! every `\r`-terminated line in order from the shared [`GalilState`] (command semantics in
-//! [`super::galil_commands`]). Fault injection: [`GalilEmulator::inject_rejection`],
+//! [`super::galil_commands`]); `DL` takes the bytes up to a `\\` (or ^Z) as the program, as
+//! the controller does, answering `:` once stored. A clock thread advances the motion profile
+//! and runs the program threads ([`super::dmc`]) every millisecond, whether or not a host is
+//! connected. Fault injection: [`GalilEmulator::inject_rejection`],
 //! [`GalilEmulator::set_stalled`] and [`GalilEmulator::kill`].
 
 use std::collections::HashMap;
@@ -21,6 +24,10 @@ const POLL: Duration = Duration::from_millis(20);
 const WRITE_TIMEOUT: Duration = Duration::from_secs(1);
 /// The longest line kept while waiting for its `\r` (bytes); a longer one is dropped.
 const MAX_LINE: usize = 4096;
+/// The largest program a download may carry (bytes: 1000 lines of 80 characters and CR).
+const MAX_PROGRAM: usize = 81_000;
+/// How often the clock thread advances the controller.
+const TICK: Duration = Duration::from_millis(1);
 
 /// What the server threads share.
 #[derive(Debug, Default)]
@@ -38,6 +45,7 @@ pub struct GalilEmulator {
     state: Arc<Mutex<GalilState>>,
     shared: Arc<Shared>,
     acceptor: Mutex<Option<JoinHandle<()>>>,
+    clock: Mutex<Option<JoinHandle<()>>>,
 }
 
 impl GalilEmulator {
@@ -60,12 +68,24 @@ impl GalilEmulator {
                 .name(format!("galil-emulator-{}", addr.port()))
                 .spawn(move || accept_loop(&listener, &state, &shared))?
         };
+        let clock = {
+            let (state, shared) = (Arc::clone(&state), Arc::clone(&shared));
+            std::thread::Builder::new()
+                .name(format!("galil-emulator-clock-{}", addr.port()))
+                .spawn(move || {
+                    while !shared.stop.load(Ordering::SeqCst) {
+                        lock(&state).advance_to(std::time::Instant::now());
+                        std::thread::sleep(TICK);
+                    }
+                })?
+        };
         tracing::debug!(%addr, "Galil emulator listening");
         Ok(GalilEmulator {
             addr,
             state,
             shared,
             acceptor: Mutex::new(Some(acceptor)),
+            clock: Mutex::new(Some(clock)),
         })
     }
 
@@ -102,6 +122,10 @@ impl GalilEmulator {
         let acceptor = lock(&self.acceptor).take();
         if let Some(acceptor) = acceptor {
             join(acceptor);
+        }
+        let clock = lock(&self.clock).take();
+        if let Some(clock) = clock {
+            join(clock);
         }
         let workers = std::mem::take(&mut *lock(&self.shared.workers));
         workers.into_iter().for_each(join);
@@ -179,6 +203,7 @@ fn accept_loop(listener: &TcpListener, state: &Arc<Mutex<GalilState>>, shared: &
 /// Answers the lines of one connection until it closes or the server stops.
 fn serve(mut stream: TcpStream, state: &Mutex<GalilState>, shared: &Shared) {
     let mut pending: Vec<u8> = Vec::new();
+    let mut download: Option<Vec<u8>> = None;
     let mut chunk = [0_u8; 512];
     while !shared.stop.load(Ordering::SeqCst) {
         let n = match stream.read(&mut chunk) {
@@ -196,12 +221,41 @@ fn serve(mut stream: TcpStream, state: &Mutex<GalilState>, shared: &Shared) {
             Err(_) => return,
         };
         pending.extend_from_slice(&chunk[..n]);
-        while let Some(end) = pending.iter().position(|&b| b == b'\r') {
+        loop {
+            if let Some(program) = download.as_mut() {
+                let Some(end) = pending.iter().position(|&b| b == b'\\' || b == 0x1a) else {
+                    program.append(&mut pending);
+                    if program.len() > MAX_PROGRAM {
+                        tracing::warn!(bytes = program.len(), "Galil emulator: download too long");
+                        download = None;
+                        if stream.write_all(b"?").is_err() {
+                            return;
+                        }
+                    }
+                    break;
+                };
+                program.extend(pending.drain(..=end).take(end));
+                let text = String::from_utf8_lossy(program).into_owned();
+                download = None;
+                let reply = lock(state).download(&text);
+                if stream.write_all(reply.as_bytes()).is_err() {
+                    return;
+                }
+                continue;
+            }
+            let Some(end) = pending.iter().position(|&b| b == b'\r') else {
+                break;
+            };
             let line: Vec<u8> = pending.drain(..=end).collect();
             if shared.stalled.load(Ordering::SeqCst) {
                 continue;
             }
             let line = String::from_utf8_lossy(&line[..end]);
+            if line.trim() == "DL" {
+                // The controller answers nothing until the download ends.
+                download = Some(Vec::new());
+                continue;
+            }
             let reply = {
                 let mut state = lock(state);
                 state.advance_to(std::time::Instant::now());

@@ -1,8 +1,11 @@
 //! The emulated Galil DMC-21x3's state and how its ASCII commands act on it.
 //!
 //! Supported: `JG`, `BG`, `ST`, `AB`, `SH`, `MO` (each with an optional axis list where the
-//! Galil takes one), `AC`, `DC`, `TP`, `SC`, `TC`/`TC1`, `MG _BN` and ^R^V. Anything else,
-//! arguments the emulator cannot parse included, is rejected with code 1.
+//! Galil takes one), `AC`, `DC`, `TP`, `SC`, `TC`/`TC1`, `MG _BN` and ^R^V; and for programs
+//! ([`super::dmc`]): the download (`DL`, answered by [`GalilState::download`]), `XQ`, `HX`,
+//! variable assignment (`NAME=expression`) and query (`NAME=?`, `MG NAME`), and `MG _XQn` (the
+//! line thread n runs, -1 when none). Anything else, arguments the emulator cannot parse
+//! included, is rejected with code 1.
 //!
 //! Motion is profiled as on the controller: a jog ramps to its `JG` speed at `AC` (speeding up)
 //! or `DC` (slowing down), and `ST` decelerates at `DC` with the axis still in motion (stop
@@ -15,6 +18,7 @@
 
 use std::time::Instant;
 
+use super::dmc::{run_thread, Dmc, DmcError, THREADS};
 use crate::backend::hw::galil::{AXES, AXIS_NAMES, FIRMWARE_COMMAND, MOTOR_OFF_CODE};
 
 /// Galil error code 1: unrecognized command.
@@ -56,6 +60,10 @@ pub struct GalilState {
     pub decel_counts_s2: [f64; 8],
     /// When [`GalilState::advance_to`] last advanced the profile.
     pub clock: Option<Instant>,
+    /// Time the profile and the program threads have been advanced by (s).
+    pub uptime_s: f64,
+    /// The downloaded program, its variables and threads.
+    pub dmc: Dmc,
     /// Whether each axis's motor is servoed (`SH`) rather than off (`MO`).
     pub servo_on: [bool; 8],
     /// The last error's code and text, as `TC1` reports them (`(0, "")` before any).
@@ -82,6 +90,8 @@ impl Default for GalilState {
             accel_counts_s2: [DEFAULT_RAMP_COUNTS_S2; AXES],
             decel_counts_s2: [DEFAULT_RAMP_COUNTS_S2; AXES],
             clock: None,
+            uptime_s: 0.0,
+            dmc: Dmc::default(),
             servo_on: [false; AXES],
             last_error: (0, String::new()),
             firmware: "DMC2183 Rev 1.0o".to_owned(),
@@ -126,6 +136,12 @@ impl GalilState {
         }
         if command.is_empty() {
             return Ok(String::new());
+        }
+        if let Some(assigned) = self.dmc.assign(command) {
+            return assigned.map(|()| String::new());
+        }
+        if let Some(name) = command.strip_suffix("=?") {
+            return self.dmc.evaluate(name).map(format_number);
         }
         let (name, args) = command.split_at_checked(2).ok_or_else(unrecognized)?;
         let args = args.trim();
@@ -228,9 +244,80 @@ impl GalilState {
                     Err(_) => self.serial.clone(),
                 });
             }
+            "MG" => {
+                if let Some(t) = args.strip_prefix("_XQ") {
+                    let t: usize = t.parse().map_err(|_| unrecognized())?;
+                    let line = match self.dmc.threads.get(t).ok_or_else(unrecognized)? {
+                        Some(thread) => thread.line as f64,
+                        None => -1.0,
+                    };
+                    return Ok(format_number(line));
+                }
+                return self.dmc.evaluate(args).map(format_number);
+            }
+            "XQ" => {
+                let (label, thread) = match args.split_once(',') {
+                    Some((l, t)) => (l.trim(), t.trim().parse().map_err(|_| unrecognized())?),
+                    None => (args, 0),
+                };
+                let label = match label {
+                    "" => None,
+                    l => Some(l.strip_prefix('#').ok_or_else(unrecognized)?),
+                };
+                self.dmc.execute(label, thread)?;
+            }
+            "HX" => match args {
+                "" => self.dmc.threads = [None; THREADS],
+                t => {
+                    let t: usize = t.parse().map_err(|_| unrecognized())?;
+                    *self.dmc.threads.get_mut(t).ok_or_else(unrecognized)? = None;
+                }
+            },
             _ => return Err(unrecognized()),
         }
         Ok(String::new())
+    }
+
+    /// Ends a `DL` download with the program `text` (the bytes between `DL\r` and the `\\`):
+    /// the reply, `:` when the program was stored (every thread halted), `?` when refused.
+    pub fn download(&mut self, text: &str) -> String {
+        match self.dmc.download(text) {
+            Ok(()) => ":".to_owned(),
+            Err(e) => {
+                self.last_error = e;
+                "?".to_owned()
+            }
+        }
+    }
+
+    /// Whether any axis is in profiled motion (jogging, or decelerating after `ST`).
+    fn in_motion(&self) -> bool {
+        self.jogging.iter().any(|&j| j)
+    }
+
+    /// Runs every program thread that is due at the current uptime. A thread's controller
+    /// commands run on the motion side; `XQ` and `HX` from inside a program are refused.
+    fn run_threads(&mut self) {
+        if self.dmc.threads.iter().all(Option::is_none) {
+            return;
+        }
+        let mut dmc = std::mem::take(&mut self.dmc);
+        for t in 0..THREADS {
+            let moving = self.in_motion();
+            let now = self.uptime_s;
+            let mut command = |c: &str| -> Result<(), DmcError> {
+                if c.starts_with("XQ") || c.starts_with("HX") {
+                    return Err((UNRECOGNIZED_CODE, format!("Not supported in a program: {c}")));
+                }
+                self.execute(c).map(|_| ())
+            };
+            let error = run_thread(&mut dmc, t, now, &mut || moving, &mut command);
+            if let Some(e) = error {
+                tracing::debug!(thread = t, code = e.0, message = %e.1, "Galil program halted");
+                self.last_error = e;
+            }
+        }
+        self.dmc = dmc;
     }
 
     /// Stops `axes` at once (`AB`, `MO`): no deceleration.
@@ -242,7 +329,8 @@ impl GalilState {
         }
     }
 
-    /// Advances the motion profile to `now` (the first call only starts the clock).
+    /// Advances the motion profile and the program threads to `now` (the first call only
+    /// starts the clock).
     pub fn advance_to(&mut self, now: Instant) {
         if let Some(then) = self.clock {
             self.advance(now.saturating_duration_since(then).as_secs_f64());
@@ -250,10 +338,42 @@ impl GalilState {
         self.clock = Some(now);
     }
 
-    /// Advances the motion profile by `dt_s` (s): each axis in motion ramps towards its `JG`
-    /// speed (or to rest after `ST`) at `AC` when speeding up and `DC` when slowing down; an
-    /// axis that comes to rest after `ST` is no longer in motion.
+    /// The earliest time (s of uptime) a waiting thread resumes at, if any waits for a time.
+    fn next_wake_s(&self) -> Option<f64> {
+        self.dmc
+            .threads
+            .iter()
+            .flatten()
+            .filter_map(|t| match t.wait {
+                super::dmc::Wait::Until(at) => Some(at),
+                _ => None,
+            })
+            .reduce(f64::min)
+    }
+
+    /// Advances the motion profile and the program threads by `dt_s` (s): each axis in motion
+    /// ramps towards its `JG` speed (or to rest after `ST`) at `AC` when speeding up and `DC`
+    /// when slowing down; an axis that comes to rest after `ST` is no longer in motion. Threads
+    /// run at each time they are due within the step (a `WT` ends on time), in steps of at
+    /// most 1 ms.
     pub fn advance(&mut self, dt_s: f64) {
+        let end = self.uptime_s + dt_s.max(0.0);
+        self.run_threads();
+        while self.uptime_s < end {
+            let next = self
+                .next_wake_s()
+                .filter(|&w| w > self.uptime_s)
+                .unwrap_or(f64::INFINITY)
+                .min(self.uptime_s + 0.001)
+                .min(end);
+            self.advance_profile(next - self.uptime_s);
+            self.uptime_s = next;
+            self.run_threads();
+        }
+    }
+
+    /// Advances the motion profile alone by `dt_s` (s).
+    fn advance_profile(&mut self, dt_s: f64) {
         for i in 0..AXES {
             if !self.jogging[i] {
                 self.speed_counts_s[i] = 0.0;
@@ -283,6 +403,11 @@ impl GalilState {
             }
         }
     }
+}
+
+/// A number as `MG` prints it (` 12.0000`).
+fn format_number(x: f64) -> String {
+    format!(" {x:.4}")
 }
 
 /// The axes an argument names (`"ACH"`); none means all of them.

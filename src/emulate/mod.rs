@@ -2,6 +2,7 @@
 //! and for `wmra emulate`.
 
 pub mod camera;
+pub mod dmc;
 pub mod galil;
 pub mod galil_commands;
 pub mod labjack;

@@ -3,7 +3,9 @@
 //!
 //! Safety, beyond the `Limiter` that always wraps it: a device error or a missed deadline stops
 //! everything (chair at the idle reference, every axis `ST`) before the error is reported; a
-//! watchdog thread does the same when the controller stops writing; dropping the backend (on
+//! watchdog thread does the same when the controller stops writing; when the whole host is
+//! gone, the LabJack's Lua failsafe idles the chair and the Galil's DMC failsafe stops the
+//! arm ([`super::failsafe`], [`super::galil_failsafe`]); dropping the backend (on
 //! exit, Ctrl-C handled by the caller, or a panic's unwinding) stops it and turns the motors off;
 //! a joystick offset outside 0..`max_offset_v` (at most 1 V) is never sent. After a fault the
 //! backend refuses to move until it is reconnected explicitly (a new `HardwareBackend`).
@@ -16,6 +18,7 @@ use std::time::{Duration, Instant};
 use super::config::HwConfig;
 use super::failsafe::{self, FailsafeScript, HEARTBEAT_SLOT};
 use super::galil::Galil;
+use super::galil_failsafe::{self, GalilFailsafe};
 use super::labjack::{LabJack, LabJackError};
 use super::webcam::{Webcam, WebcamSettings};
 use crate::backend::joystick::JoystickVolts;
@@ -196,6 +199,8 @@ impl HardwareBackend {
         }
         let mut galil =
             Galil::connect(g_addr, secs(config.galil.timeout_s)).map_err(|e| device("galil", e))?;
+        galil_failsafe::start(&mut galil, &GalilFailsafe::generate(&config))
+            .map_err(|e| device("galil", e))?;
         galil.servo_here().map_err(|e| device("galil", e))?;
         galil
             .set_ramps(&ramps(&model, &config))
@@ -311,6 +316,7 @@ impl HardwareBackend {
                 .read_quadrature(self.config.wheels.right_dio)
                 .map_err(|e| device("labjack", e))?;
             let tp = d.galil.tell_position().map_err(|e| device("galil", e))?;
+            galil_failsafe::check_running(&mut d.galil).map_err(|e| device("galil", e))?;
             (volts, [left, right], tp)
         };
         self.centre_v = volts[0];
@@ -359,6 +365,7 @@ impl HardwareBackend {
             .write_user_ram_u32(HEARTBEAT_SLOT, self.heartbeat)
             .map_err(|e| device("labjack", e))?;
         d.galil.jog(&counts).map_err(|e| device("galil", e))?;
+        galil_failsafe::beat(&mut d.galil, self.heartbeat).map_err(|e| device("galil", e))?;
         Ok(())
     }
 }

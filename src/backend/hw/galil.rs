@@ -12,6 +12,8 @@ use std::io::{self, Read, Write};
 use std::net::{SocketAddr, TcpStream};
 use std::time::{Duration, Instant};
 
+use super::galil_reply::{parse_positions, parse_tell_code, serial_from_mg, split_reply, Terminator};
+
 /// Number of axes on the DMC-21x3 (A-G the arm's 7 joints, H the gripper).
 pub const AXES: usize = 8;
 /// The axis letters, in order.
@@ -85,13 +87,6 @@ pub struct GalilInfo {
     pub serial: String,
 }
 
-/// How a command's reply ended.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Terminator {
-    Accepted,
-    Rejected,
-}
-
 /// A connected Galil controller; every exchange blocks for at most the connect timeout.
 #[derive(Debug)]
 pub struct Galil {
@@ -152,6 +147,30 @@ impl Galil {
         match self.exchange(cmd) {
             Ok((data, Terminator::Accepted)) => Ok(data),
             Ok((_, Terminator::Rejected)) => Err(self.rejection(cmd)),
+            Err(e) => {
+                self.forget_motion();
+                Err(e)
+            }
+        }
+    }
+
+    /// Downloads `program` (DMC lines separated by `\r`) into the controller's program buffer:
+    /// `DL`, the lines, then `\`, answered `:` once stored. The program may not hold `\` or
+    /// ^Z, which would end the download early.
+    pub fn download(&mut self, program: &str) -> Result<(), GalilError> {
+        let command = "DL".to_owned();
+        if let Some(bad) = program.chars().find(|c| matches!(c, '\\' | '\u{1a}')) {
+            return Err(GalilError::Invalid {
+                command,
+                detail: format!("the program holds {bad:?}, which ends a download"),
+            });
+        }
+        let mut bytes = b"DL\r".to_vec();
+        bytes.extend_from_slice(program.as_bytes());
+        bytes.push(b'\\');
+        match self.exchange_bytes(&command, &bytes) {
+            Ok((_, Terminator::Accepted)) => Ok(()),
+            Ok((_, Terminator::Rejected)) => Err(self.rejection(&command)),
             Err(e) => {
                 self.forget_motion();
                 Err(e)
@@ -287,6 +306,15 @@ impl Galil {
 
     /// Sends `cmd\r` and reads up to and including the reply's terminator, within the timeout.
     fn exchange(&mut self, cmd: &str) -> Result<(String, Terminator), GalilError> {
+        let mut line = Vec::with_capacity(cmd.len() + 1);
+        line.extend_from_slice(cmd.as_bytes());
+        line.push(b'\r');
+        self.exchange_bytes(cmd, &line)
+    }
+
+    /// Sends `bytes` (named `cmd` in errors) and reads up to and including the reply's
+    /// terminator, within the timeout.
+    fn exchange_bytes(&mut self, cmd: &str, bytes: &[u8]) -> Result<(String, Terminator), GalilError> {
         let io_error = |e: io::Error, timeout: Duration| match e.kind() {
             io::ErrorKind::WouldBlock | io::ErrorKind::TimedOut => GalilError::Timeout {
                 command: cmd.to_owned(),
@@ -300,11 +328,8 @@ impl Galil {
         let deadline = Instant::now() + self.timeout;
         self.discard_stale_input()
             .map_err(|e| io_error(e, self.timeout))?;
-        let mut line = Vec::with_capacity(cmd.len() + 1);
-        line.extend_from_slice(cmd.as_bytes());
-        line.push(b'\r');
         self.stream
-            .write_all(&line)
+            .write_all(bytes)
             .map_err(|e| io_error(e, self.timeout))?;
         let mut reply = Vec::new();
         let mut chunk = [0_u8; 512];
@@ -328,17 +353,11 @@ impl Galil {
                 Err(e) => return Err(io_error(e, self.timeout)),
             };
             reply.extend_from_slice(&chunk[..n]);
-            if let Some(end) = reply.iter().position(|&b| b == b':' || b == b'?') {
-                let terminator = if reply[end] == b':' {
-                    Terminator::Accepted
-                } else {
-                    Terminator::Rejected
-                };
-                if end + 1 < reply.len() {
-                    tracing::debug!(command = cmd, extra = ?&reply[end + 1..],
+            if let Some((data, terminator, extra)) = split_reply(&reply) {
+                if !extra.is_empty() {
+                    tracing::debug!(command = cmd, ?extra,
                         "Galil sent bytes after the terminator; dropped");
                 }
-                let data = String::from_utf8_lossy(&reply[..end]).trim().to_owned();
                 return Ok((data, terminator));
             }
         }
@@ -360,73 +379,5 @@ impl Galil {
         };
         self.stream.set_nonblocking(false)?;
         drained
-    }
-}
-
-/// The 8 positions of a `TP` reply (` 100, -20, 0, 0, 0, 0, 0, 0`), if it holds exactly 8
-/// integers.
-fn parse_positions(reply: &str) -> Option<[i64; AXES]> {
-    let mut positions = [0_i64; AXES];
-    let mut fields = reply.split(',');
-    for p in positions.iter_mut() {
-        *p = fields.next()?.trim().parse().ok()?;
-    }
-    fields.next().is_none().then_some(positions)
-}
-
-/// The code and text of a `TC1` reply (`1 Unrecognized command`).
-fn parse_tell_code(reply: &str) -> Option<(i32, String)> {
-    let reply = reply.trim();
-    let (code, message) = reply.split_once(char::is_whitespace).unwrap_or((reply, ""));
-    Some((code.parse().ok()?, message.trim().to_owned()))
-}
-
-/// The serial number in an `MG _BN` reply, without MG's decimals (` 12345.0000` -> `12345`).
-fn serial_from_mg(reply: &str) -> String {
-    let reply = reply.trim();
-    match reply.split_once('.') {
-        Some((whole, decimals))
-            if !whole.is_empty()
-                && whole.bytes().all(|b| b.is_ascii_digit())
-                && decimals.bytes().all(|b| b == b'0') =>
-        {
-            whole.to_owned()
-        }
-        _ => reply.to_owned(),
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn tp_parses_exactly_eight_integers() {
-        assert_eq!(
-            parse_positions(" 100, -20, 0, 0, 0, 0, 0, 7"),
-            Some([100, -20, 0, 0, 0, 0, 0, 7])
-        );
-        assert_eq!(parse_positions(" 100, -20, 0"), None);
-        assert_eq!(parse_positions("1,2,3,4,5,6,7,8,9"), None);
-        assert_eq!(parse_positions("1,2,3,4,5,6,7,x"), None);
-        assert_eq!(parse_positions(""), None);
-    }
-
-    #[test]
-    fn tc1_parses_code_and_text() {
-        assert_eq!(
-            parse_tell_code("1 Unrecognized command"),
-            Some((1, "Unrecognized command".to_owned()))
-        );
-        assert_eq!(parse_tell_code(" 20"), Some((20, String::new())));
-        assert_eq!(parse_tell_code("oops"), None);
-    }
-
-    #[test]
-    fn serial_loses_mg_decimals_only() {
-        assert_eq!(serial_from_mg(" 12345.0000"), "12345");
-        assert_eq!(serial_from_mg("12345"), "12345");
-        assert_eq!(serial_from_mg("12.5"), "12.5");
-        assert_eq!(serial_from_mg("AB.00"), "AB.00");
     }
 }

@@ -6,13 +6,13 @@
 //! [`LabJackError::Io`] the connection's state is unknown; drop the client and connect again.
 
 use std::borrow::Cow;
-use std::io;
 use std::net::SocketAddr;
 use std::time::Duration;
 
 use tokio_modbus::client::sync::{self, Client as _};
-use tokio_modbus::{Request, Response};
+use tokio_modbus::Request;
 
+use super::modbus_reply::{registers_read, write_acknowledged};
 use super::product::LabJackModel;
 pub use super::t7_map::{f32_to_words, u32_to_words, words_to_f32, words_to_u32};
 use super::t7_map::{
@@ -318,86 +318,16 @@ impl LabJack {
     /// Reads `count` registers from `address` (function 3), checking the reply's length.
     fn read_words(&mut self, address: u16, count: u16) -> Result<Vec<u16>, LabJackError> {
         let reply = self.ctx.call(Request::ReadHoldingRegisters(address, count));
-        match self.check(address, reply)? {
-            Response::ReadHoldingRegisters(words) if words.len() == usize::from(count) => Ok(words),
-            Response::ReadHoldingRegisters(words) => Err(LabJackError::Malformed {
-                register: register_name(address),
-                detail: format!("asked for {count} registers, got {}", words.len()),
-            }),
-            other => Err(unexpected(address, &other)),
-        }
+        registers_read(address, count, reply, self.timeout)
     }
 
     /// Writes `words` from `address` (function 16), checking the echoed address and count.
     fn write_words(&mut self, address: u16, words: &[u16]) -> Result<(), LabJackError> {
-        let count = words.len();
         let reply = self.ctx.call(Request::WriteMultipleRegisters(
             address,
             Cow::Borrowed(words),
         ));
-        match self.check(address, reply)? {
-            Response::WriteMultipleRegisters(a, n) if a == address && usize::from(n) == count => {
-                Ok(())
-            }
-            Response::WriteMultipleRegisters(a, n) => Err(LabJackError::Malformed {
-                register: register_name(address),
-                detail: format!(
-                    "wrote {count} registers at {address}, reply acknowledged {n} at {a}"
-                ),
-            }),
-            other => Err(unexpected(address, &other)),
-        }
-    }
-
-    /// Maps a tokio-modbus result to a response or an error naming the register.
-    fn check(
-        &self,
-        address: u16,
-        reply: tokio_modbus::Result<Response>,
-    ) -> Result<Response, LabJackError> {
-        let register = register_name(address);
-        match reply {
-            Ok(Ok(response)) => Ok(response),
-            Ok(Err(code)) => Err(LabJackError::Exception {
-                register,
-                code: u8::from(code),
-                message: exception_text(u8::from(code)).to_owned(),
-            }),
-            Err(tokio_modbus::Error::Protocol(e)) => Err(LabJackError::Malformed {
-                register,
-                detail: e.to_string(),
-            }),
-            Err(tokio_modbus::Error::Transport(e)) => Err(match e.kind() {
-                io::ErrorKind::TimedOut => LabJackError::Timeout {
-                    register,
-                    timeout: self.timeout,
-                },
-                io::ErrorKind::InvalidData => LabJackError::Malformed {
-                    register,
-                    detail: e.to_string(),
-                },
-                // Raised while decoding a complete frame whose PDU is cut short (a closed
-                // socket is reported differently, below).
-                io::ErrorKind::UnexpectedEof => LabJackError::Malformed {
-                    register,
-                    detail: format!("reply too short: {e}"),
-                },
-                // tokio-modbus reports a socket closed by the device as whatever the last OS
-                // error was (often unrelated), so say plainly that the connection is gone.
-                _ => LabJackError::Io {
-                    register,
-                    message: format!("connection lost (transport reported: {e})"),
-                },
-            }),
-        }
-    }
-}
-
-/// The error for a well-formed reply of the wrong kind.
-fn unexpected(address: u16, response: &Response) -> LabJackError {
-    LabJackError::Malformed {
-        register: register_name(address),
-        detail: format!("unexpected reply {response:?}"),
+        write_acknowledged(address, words.len(), reply, self.timeout)
     }
 }
 
@@ -429,22 +359,6 @@ fn check_quadrature_pin(model: LabJackModel, dio_a: u16) -> Result<(), LabJackEr
                 pins.quadrature_pairs_text()
             ),
         })
-    }
-}
-
-/// The meaning of a Modbus exception code.
-fn exception_text(code: u8) -> &'static str {
-    match code {
-        1 => "illegal function",
-        2 => "illegal data address",
-        3 => "illegal data value",
-        4 => "server device failure",
-        5 => "acknowledge",
-        6 => "server device busy",
-        8 => "memory parity error",
-        10 => "gateway path unavailable",
-        11 => "gateway target device failed to respond",
-        _ => "unknown exception",
     }
 }
 
