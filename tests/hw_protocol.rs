@@ -446,11 +446,11 @@ fn galil_injected_rejection_reports_the_tc1_code_and_text() {
 #[test]
 fn galil_unknown_command_is_code_1() {
     let (_emulator, mut client) = galil();
-    let err = client.command("XQ #NOPE").unwrap_err();
+    let err = client.command("QQ #NOPE").unwrap_err();
     assert_eq!(
         err,
         GalilError::Rejected {
-            command: "XQ #NOPE".to_owned(),
+            command: "QQ #NOPE".to_owned(),
             code: 1,
             message: "Unrecognized command".to_owned(),
         }

@@ -355,9 +355,14 @@ impl GalilState {
     /// ramps towards its `JG` speed (or to rest after `ST`) at `AC` when speeding up and `DC`
     /// when slowing down; an axis that comes to rest after `ST` is no longer in motion. Threads
     /// run at each time they are due within the step (a `WT` ends on time), in steps of at
-    /// most 1 ms.
+    /// most 1 ms while any runs.
     pub fn advance(&mut self, dt_s: f64) {
         let end = self.uptime_s + dt_s.max(0.0);
+        if self.dmc.threads.iter().all(Option::is_none) {
+            self.advance_profile(dt_s.max(0.0));
+            self.uptime_s = end;
+            return;
+        }
         self.run_threads();
         while self.uptime_s < end {
             let next = self
