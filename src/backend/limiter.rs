@@ -194,7 +194,11 @@ impl<B: Backend> Backend for Limiter<B> {
         self.last_command_t = self.last_obs_t;
         let written = self.inner.write(&limited);
         // A refused command (a protective stop, a device fault) left the robot stopped.
-        let sent = if written.is_ok() { limited } else { Command::stop() };
+        let sent = if written.is_ok() {
+            limited
+        } else {
+            Command::stop()
+        };
         self.last_sent = Some(sent);
         written
     }

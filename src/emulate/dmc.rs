@@ -229,7 +229,9 @@ impl Dmc {
         if let Some(assigned) = self.assign(command) {
             return assigned.map(|()| Step::Next);
         }
-        let (name, args) = command.split_at_checked(2).ok_or_else(|| unrecognized(command))?;
+        let (name, args) = command
+            .split_at_checked(2)
+            .ok_or_else(|| unrecognized(command))?;
         let args = args.trim();
         match name {
             "EN" => Ok(Step::End),
@@ -433,7 +435,10 @@ mod tests {
         }
         assert_eq!(d.variables["I"], 3.0);
         assert_eq!(log, ["ST"]);
-        assert!((0.029..0.032).contains(&now), "three 10 ms waits took {now} s");
+        assert!(
+            (0.029..0.032).contains(&now),
+            "three 10 ms waits took {now} s"
+        );
     }
 
     #[test]

@@ -307,7 +307,10 @@ impl GalilState {
             let now = self.uptime_s;
             let mut command = |c: &str| -> Result<(), DmcError> {
                 if c.starts_with("XQ") || c.starts_with("HX") {
-                    return Err((UNRECOGNIZED_CODE, format!("Not supported in a program: {c}")));
+                    return Err((
+                        UNRECOGNIZED_CODE,
+                        format!("Not supported in a program: {c}"),
+                    ));
                 }
                 self.execute(c).map(|_| ())
             };

@@ -12,7 +12,9 @@ use std::io::{self, Read, Write};
 use std::net::{SocketAddr, TcpStream};
 use std::time::{Duration, Instant};
 
-use super::galil_reply::{parse_positions, parse_tell_code, serial_from_mg, split_reply, Terminator};
+use super::galil_reply::{
+    parse_positions, parse_tell_code, serial_from_mg, split_reply, Terminator,
+};
 
 /// Number of axes on the DMC-21x3 (A-G the arm's 7 joints, H the gripper).
 pub const AXES: usize = 8;
@@ -314,7 +316,11 @@ impl Galil {
 
     /// Sends `bytes` (named `cmd` in errors) and reads up to and including the reply's
     /// terminator, within the timeout.
-    fn exchange_bytes(&mut self, cmd: &str, bytes: &[u8]) -> Result<(String, Terminator), GalilError> {
+    fn exchange_bytes(
+        &mut self,
+        cmd: &str,
+        bytes: &[u8],
+    ) -> Result<(String, Terminator), GalilError> {
         let io_error = |e: io::Error, timeout: Duration| match e.kind() {
             io::ErrorKind::WouldBlock | io::ErrorKind::TimedOut => GalilError::Timeout {
                 command: cmd.to_owned(),
@@ -355,8 +361,11 @@ impl Galil {
             reply.extend_from_slice(&chunk[..n]);
             if let Some((data, terminator, extra)) = split_reply(&reply) {
                 if !extra.is_empty() {
-                    tracing::debug!(command = cmd, ?extra,
-                        "Galil sent bytes after the terminator; dropped");
+                    tracing::debug!(
+                        command = cmd,
+                        ?extra,
+                        "Galil sent bytes after the terminator; dropped"
+                    );
                 }
                 return Ok((data, terminator));
             }

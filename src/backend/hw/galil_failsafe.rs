@@ -42,7 +42,9 @@ pub struct GalilFailsafe {
 impl GalilFailsafe {
     /// The program for `config`'s watchdog.
     pub fn generate(config: &HwConfig) -> GalilFailsafe {
-        let misses = ((config.watchdog_s() * 1e3) / f64::from(POLL_MS)).ceil().max(1.0) as u32;
+        let misses = ((config.watchdog_s() * 1e3) / f64::from(POLL_MS))
+            .ceil()
+            .max(1.0) as u32;
         let lines = [
             "#WDOG".to_owned(),
             format!("HBSEEN={HEARTBEAT_VARIABLE}"),

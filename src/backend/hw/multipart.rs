@@ -88,6 +88,11 @@ impl PartParser {
                 let n: usize = n
                     .parse()
                     .map_err(|_| format!("part Content-Length {n:?} is not a byte count"))?;
+                if n > MAX_PENDING_BYTES {
+                    return Err(format!(
+                        "part Content-Length {n} is over the {MAX_PENDING_BYTES} bytes buffered"
+                    ));
+                }
                 (body_start + n, body_start + n)
             }
             None => {
@@ -191,6 +196,13 @@ mod tests {
         let junk = vec![b'x'; MAX_PENDING_BYTES + 1];
         let err = parts_of(&junk, "frame", MAX_PENDING_BYTES + 1).unwrap_err();
         assert!(err.contains("frame"), "{err}");
+    }
+
+    #[test]
+    fn a_part_length_past_the_buffer_is_refused_not_added_up() {
+        let stream = format!("--b\r\nContent-Length: {}\r\n\r\nA", usize::MAX);
+        let err = parts_of(stream.as_bytes(), "b", 100).unwrap_err();
+        assert!(err.contains("over"), "{err}");
     }
 
     #[test]
