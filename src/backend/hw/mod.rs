@@ -12,6 +12,7 @@ pub mod galil;
 pub mod galil_failsafe;
 pub mod galil_reply;
 pub mod labjack;
+mod labjack_error;
 mod mjpeg_client;
 pub mod modbus_reply;
 pub mod multipart;

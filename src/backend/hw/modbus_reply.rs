@@ -7,7 +7,7 @@ use std::time::Duration;
 
 use tokio_modbus::Response;
 
-use super::labjack::LabJackError;
+use super::labjack_error::LabJackError;
 use super::t7_map::register_name;
 
 /// The `count` registers read from `address` (function 3), or the error: a Modbus exception,
