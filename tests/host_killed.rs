@@ -140,8 +140,15 @@ fn kill_once(rig: &Rig, hw: &HwConfig, config: &Path) -> Option<(Duration, Durat
     );
     let g = rig.galil().state();
     let g = g.lock().unwrap();
-    assert!(g.servo_on.iter().all(|on| !on), "MO after the stop: {:?}", g.servo_on);
-    assert!(g.dmc.threads[1].is_none(), "the failsafe program ended after tripping");
+    assert!(
+        g.servo_on.iter().all(|on| !on),
+        "MO after the stop: {:?}",
+        g.servo_on
+    );
+    assert!(
+        g.dmc.threads[1].is_none(),
+        "the failsafe program ended after tripping"
+    );
     Some((chair, arm))
 }
 
@@ -173,7 +180,11 @@ fn killing_the_host_mid_motion_idles_the_chair_and_stops_every_axis_within_150_m
         }
     }
     let _ = std::fs::remove_dir_all(&dir);
-    assert_eq!(stops.len(), KILLS, "the host did not get to drive {KILLS} times");
+    assert_eq!(
+        stops.len(),
+        KILLS,
+        "the host did not get to drive {KILLS} times"
+    );
     for (chair, arm) in &stops {
         assert!(
             *chair <= WITHIN && *arm <= WITHIN,

@@ -17,8 +17,8 @@ use proptest::prelude::*;
 use proptest::test_runner::{Config, TestRunner};
 use wmra::backend::safety::{KeepOut, KeepOutConfig, KeepOutShapes, SafetyStop};
 use wmra::backend::sim::START_ARM_Q_DEG;
-use wmra::backend::{Backend, BackendError, Command, GripperCommand, Limiter, LimiterConfig};
 use wmra::backend::Observation;
+use wmra::backend::{Backend, BackendError, Command, GripperCommand, Limiter, LimiterConfig};
 use wmra::model::{RobotModel, ARM_DOF};
 
 const PERIOD_S: f64 = 0.05;
@@ -184,7 +184,11 @@ fn case(
 }
 
 /// The start joint angles (rad) within the URDF limits.
-fn start_q(model: &RobotModel, offset_deg: &[f64; ARM_DOF], at_limit: &[bool; ARM_DOF]) -> [f64; ARM_DOF] {
+fn start_q(
+    model: &RobotModel,
+    offset_deg: &[f64; ARM_DOF],
+    at_limit: &[bool; ARM_DOF],
+) -> [f64; ARM_DOF] {
     std::array::from_fn(|j| {
         let l = &model.arm.joints[j].limits;
         let q = (START_ARM_Q_DEG[j] + offset_deg[j]).to_radians();
@@ -229,7 +233,9 @@ fn drive<B: Backend>(
 fn check_limits(model: &RobotModel, limits: &LimiterConfig, arm: &IdealArm) -> Result<(), String> {
     for (i, (c, after_nan)) in arm.written.iter().enumerate() {
         if *after_nan && c.arm_rates_rad_s.iter().any(|r| *r != 0.0) {
-            return Err(format!("command {i}: {c:?} moved the arm right after a NaN reading"));
+            return Err(format!(
+                "command {i}: {c:?} moved the arm right after a NaN reading"
+            ));
         }
         if let Some((field, v)) = c.first_non_finite() {
             return Err(format!("command {i}: {field} = {v} reached the arm"));
@@ -341,5 +347,8 @@ fn behind_the_keep_out_monitor_no_sequence_brings_the_arm_inside_the_margin() {
          {:.2} mm below min(margin, start)",
         -worst * 1e3
     );
-    assert!(stopped > cases / 10, "too few sequences reached the user: {stopped}/{cases}");
+    assert!(
+        stopped > cases / 10,
+        "too few sequences reached the user: {stopped}/{cases}"
+    );
 }
