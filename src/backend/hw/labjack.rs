@@ -6,13 +6,14 @@
 //! [`LabJackError::Io`] the connection's state is unknown; drop the client and connect again.
 
 use std::borrow::Cow;
-use std::io;
 use std::net::SocketAddr;
 use std::time::Duration;
 
 use tokio_modbus::client::sync::{self, Client as _};
-use tokio_modbus::{Request, Response};
+use tokio_modbus::Request;
 
+pub use super::labjack_error::LabJackError;
+use super::modbus_reply::{registers_read, write_acknowledged};
 use super::product::LabJackModel;
 pub use super::t7_map::{f32_to_words, u32_to_words, words_to_f32, words_to_u32};
 use super::t7_map::{
@@ -23,80 +24,6 @@ use super::t7_map::{
 
 /// The last LJTick-DAC output register, TDAC21 (`TDAC#(0:21)`).
 const TDAC_LAST: u16 = 21;
-
-/// A LabJack failure; each names the device's address or register and the value at fault.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-pub enum LabJackError {
-    /// The TCP connection to the LabJack could not be opened.
-    #[error("LabJack at {addr}: cannot connect: {message}")]
-    Connect {
-        /// The address dialled.
-        addr: SocketAddr,
-        /// Why it failed.
-        message: String,
-    },
-    /// The LabJack did not answer a request within the timeout.
-    #[error("LabJack register {register}: no reply within {timeout:?}")]
-    Timeout {
-        /// The register requested (name and Modbus address).
-        register: String,
-        /// The timeout that elapsed.
-        timeout: Duration,
-    },
-    /// The transport failed mid-request (connection closed or reset, e.g. power or cable lost).
-    #[error("LabJack register {register}: connection failed: {message}")]
-    Io {
-        /// The register requested (name and Modbus address).
-        register: String,
-        /// What the transport reported.
-        message: String,
-    },
-    /// The LabJack answered with a Modbus exception.
-    #[error("LabJack register {register}: Modbus exception {code}: {message}")]
-    Exception {
-        /// The register requested (name and Modbus address).
-        register: String,
-        /// The Modbus exception code (2: illegal data address, ...).
-        code: u8,
-        /// The exception's meaning.
-        message: String,
-    },
-    /// The LabJack's reply could not be decoded or did not match the request.
-    #[error("LabJack register {register}: malformed reply: {detail}")]
-    Malformed {
-        /// The register requested (name and Modbus address).
-        register: String,
-        /// What was wrong with the reply.
-        detail: String,
-    },
-    /// A configuration read back after writing it is not what was written (the device did not
-    /// take it): e.g. a quadrature input that is not enabled, whose reads would still answer.
-    #[error("LabJack register {register}: configured {expected}, reads back {found}")]
-    NotConfigured {
-        /// The register read back (name and Modbus address).
-        register: String,
-        /// What was written.
-        expected: String,
-        /// What the device reports.
-        found: String,
-    },
-    /// PRODUCT_ID is neither 7 (T7) nor 4 (T4).
-    #[error("LabJack PRODUCT_ID (60000) is {value}; expected 7 (T7) or 4 (T4)")]
-    WrongProduct {
-        /// The PRODUCT_ID read.
-        value: f64,
-    },
-    /// A value (volts, channel or DIO number) was refused before anything was sent.
-    #[error("LabJack register {register}: value {value} out of range {allowed}")]
-    OutOfRange {
-        /// The register that would have been written or read.
-        register: String,
-        /// The value refused.
-        value: f64,
-        /// The accepted range, in words.
-        allowed: String,
-    },
-}
 
 /// What a LabJack reports about itself at connect.
 #[derive(Debug, Clone, PartialEq)]
@@ -318,86 +245,16 @@ impl LabJack {
     /// Reads `count` registers from `address` (function 3), checking the reply's length.
     fn read_words(&mut self, address: u16, count: u16) -> Result<Vec<u16>, LabJackError> {
         let reply = self.ctx.call(Request::ReadHoldingRegisters(address, count));
-        match self.check(address, reply)? {
-            Response::ReadHoldingRegisters(words) if words.len() == usize::from(count) => Ok(words),
-            Response::ReadHoldingRegisters(words) => Err(LabJackError::Malformed {
-                register: register_name(address),
-                detail: format!("asked for {count} registers, got {}", words.len()),
-            }),
-            other => Err(unexpected(address, &other)),
-        }
+        registers_read(address, count, reply, self.timeout)
     }
 
     /// Writes `words` from `address` (function 16), checking the echoed address and count.
     fn write_words(&mut self, address: u16, words: &[u16]) -> Result<(), LabJackError> {
-        let count = words.len();
         let reply = self.ctx.call(Request::WriteMultipleRegisters(
             address,
             Cow::Borrowed(words),
         ));
-        match self.check(address, reply)? {
-            Response::WriteMultipleRegisters(a, n) if a == address && usize::from(n) == count => {
-                Ok(())
-            }
-            Response::WriteMultipleRegisters(a, n) => Err(LabJackError::Malformed {
-                register: register_name(address),
-                detail: format!(
-                    "wrote {count} registers at {address}, reply acknowledged {n} at {a}"
-                ),
-            }),
-            other => Err(unexpected(address, &other)),
-        }
-    }
-
-    /// Maps a tokio-modbus result to a response or an error naming the register.
-    fn check(
-        &self,
-        address: u16,
-        reply: tokio_modbus::Result<Response>,
-    ) -> Result<Response, LabJackError> {
-        let register = register_name(address);
-        match reply {
-            Ok(Ok(response)) => Ok(response),
-            Ok(Err(code)) => Err(LabJackError::Exception {
-                register,
-                code: u8::from(code),
-                message: exception_text(u8::from(code)).to_owned(),
-            }),
-            Err(tokio_modbus::Error::Protocol(e)) => Err(LabJackError::Malformed {
-                register,
-                detail: e.to_string(),
-            }),
-            Err(tokio_modbus::Error::Transport(e)) => Err(match e.kind() {
-                io::ErrorKind::TimedOut => LabJackError::Timeout {
-                    register,
-                    timeout: self.timeout,
-                },
-                io::ErrorKind::InvalidData => LabJackError::Malformed {
-                    register,
-                    detail: e.to_string(),
-                },
-                // Raised while decoding a complete frame whose PDU is cut short (a closed
-                // socket is reported differently, below).
-                io::ErrorKind::UnexpectedEof => LabJackError::Malformed {
-                    register,
-                    detail: format!("reply too short: {e}"),
-                },
-                // tokio-modbus reports a socket closed by the device as whatever the last OS
-                // error was (often unrelated), so say plainly that the connection is gone.
-                _ => LabJackError::Io {
-                    register,
-                    message: format!("connection lost (transport reported: {e})"),
-                },
-            }),
-        }
-    }
-}
-
-/// The error for a well-formed reply of the wrong kind.
-fn unexpected(address: u16, response: &Response) -> LabJackError {
-    LabJackError::Malformed {
-        register: register_name(address),
-        detail: format!("unexpected reply {response:?}"),
+        write_acknowledged(address, words.len(), reply, self.timeout)
     }
 }
 
@@ -429,22 +286,6 @@ fn check_quadrature_pin(model: LabJackModel, dio_a: u16) -> Result<(), LabJackEr
                 pins.quadrature_pairs_text()
             ),
         })
-    }
-}
-
-/// The meaning of a Modbus exception code.
-fn exception_text(code: u8) -> &'static str {
-    match code {
-        1 => "illegal function",
-        2 => "illegal data address",
-        3 => "illegal data value",
-        4 => "server device failure",
-        5 => "acknowledge",
-        6 => "server device busy",
-        8 => "memory parity error",
-        10 => "gateway path unavailable",
-        11 => "gateway target device failed to respond",
-        _ => "unknown exception",
     }
 }
 
