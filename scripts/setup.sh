@@ -6,11 +6,13 @@
 #   mesa-vulkan-drivers, libegl1, libegl-mesa0, libgl1-mesa-dri: CPU rendering for wgpu
 #   (lavapipe through Vulkan, llvmpipe through GL) on machines without a GPU.
 #   fonts-dejavu-core: the font of the trial plots (weights.png, velocities.png).
+#   chromium + chromium-driver: headless Chromium and its WebDriver (chromedriver), which the
+#   operator console's end-to-end tests (tests/console.rs) drive.
 # With --slurm, also what scripts/slurm-local.sh needs for its one-node Slurm cluster:
 #   slurm-wlm (slurmctld, slurmd, sbatch/squeue/scontrol), munge (Slurm's authentication).
 # (The emulated T7's Lua 5.1, mlua's vendored source, builds with the C compiler Rust links with.)
 set -euo pipefail
-PKGS=(clang libclang-dev linux-libc-dev libopencv-dev pkg-config mesa-vulkan-drivers libegl1 libegl-mesa0 libgl1-mesa-dri fonts-dejavu-core)
+PKGS=(clang libclang-dev linux-libc-dev libopencv-dev pkg-config mesa-vulkan-drivers libegl1 libegl-mesa0 libgl1-mesa-dri fonts-dejavu-core chromium chromium-driver)
 for arg in "$@"; do
   case "$arg" in
     --slurm) PKGS+=(slurm-wlm munge) ;;

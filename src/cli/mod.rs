@@ -1,6 +1,7 @@
 //! The `wmra` command line.
 
 mod check;
+mod console;
 mod console_operator;
 mod hw;
 mod kinematics;
@@ -179,6 +180,16 @@ pub enum Command {
         #[command(flatten)]
         args: run::RunArgs,
     },
+    /// Serve the operator's web console (live video, goal selection, STOP, jog pad, plots)
+    /// and run the task behind it, in the simulator or through the hardware path.
+    Console {
+        /// Robot description.
+        #[command(flatten)]
+        model: ModelArgs,
+        /// The console.
+        #[command(flatten)]
+        args: console::ConsoleArgs,
+    },
     /// Generated scenes: scenario files drawn from a declared distribution.
     Scenes {
         /// What to do.
@@ -229,6 +240,7 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
         Command::Hw { model, command } => hw::check(model.load()?, &command),
         Command::Emulate { model, args } => hw::emulate(model.load()?, &args),
         Command::Run { model, args } => run::run(model.load()?, &model, &args),
+        Command::Console { model, args } => console::run(model.load()?, &args),
         Command::Scenes { command } => scenes::run(&command),
     }
 }

@@ -61,7 +61,7 @@ pub struct TrialArgs {
 
 /// The standard trial options with the thesis's camera, the chosen distance estimate and,
 /// with `stereo`, the Bumblebee2 at half its native size.
-fn trial_options(
+pub(super) fn trial_options(
     model: &RobotModel,
     seed: u64,
     distance: &str,

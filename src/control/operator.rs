@@ -58,6 +58,15 @@ pub trait Operator<P: ?Sized = ()> {
         plant: &P,
     ) -> Answer;
 
+    /// Whether the operator holds the robot at rest in the cycle of `obs`, and why: a latched
+    /// STOP, or a dead-man let go. While held, the session commands [`Command::stop`] and
+    /// neither updates nor asks the task. Asked every cycle, before anything else; a scripted
+    /// or terminal operator never holds.
+    fn holds(&mut self, obs: &Observation) -> Option<String> {
+        let _ = obs;
+        None
+    }
+
     /// The task refused the selection just given (no colour to track at that pixel, say):
     /// the prompt stands.
     fn refused(&mut self, reason: &str) {

@@ -5,7 +5,10 @@
 //!
 //! 1. `obs = robot.read()`, and every [`Observer`] sees it;
 //! 2. the [`Judge`] may end the session (a trial's time limit);
-//! 3. while the task awaits a selection and a frame came in, the [`Operator`] answers its
+//! 3. while the [`Operator`] holds the robot (a console's latched STOP or its dead-man), the
+//!    command is [`Command::stop`] and the task is neither updated nor asked: it resumes where
+//!    it was once the hold is let go;
+//!    else, while the task awaits a selection and a frame came in, the operator answers its
 //!    prompt: a click, a teleoperation jog, nothing yet, or giving up;
 //!    otherwise `command = task.update(model, obs)`;
 //! 4. every observer sees the command, then it is written through the robot (always behind
@@ -60,6 +63,9 @@ pub enum Step {
     Waited,
     /// A selection is awaited and no camera frame came in this cycle: nobody was asked.
     NoFrame,
+    /// The operator held the robot at rest this cycle, for this reason; the task was not
+    /// updated.
+    Held(String),
 }
 
 /// One cycle as the observers see it.
@@ -200,7 +206,9 @@ impl<'m> Session<'m> {
         if let Some(v) = judge.observed(&obs, &self.task) {
             return ControlFlow::Break(End::Judged(v));
         }
-        let (step, mut command) = if !self.task.wants_selection() {
+        let (step, mut command) = if let Some(reason) = operator.holds(&obs) {
+            (Step::Held(reason), Command::stop())
+        } else if !self.task.wants_selection() {
             (Step::Updated, self.task.update(self.model, &obs))
         } else if let Some(frame) = &obs.camera {
             match operator.answer(&self.task.prompt(), &obs, frame, plant) {

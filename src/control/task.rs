@@ -34,6 +34,8 @@ use crate::vision::{
     IbvsOutput, PixelRect, TrackUpdate,
 };
 
+mod view;
+
 /// Why the task halted.
 #[derive(Debug, Clone, PartialEq)]
 pub enum HaltReason {
@@ -259,6 +261,9 @@ pub struct TaskMachine {
     last_match_region: Option<PixelRect>,
     /// Which grasp-phase frames SIFT runs on.
     sift: SiftCadence,
+    /// The latest SIFT frame's capture time (s, backend clock) and its matched pairs (goal
+    /// image px, frame px), for a live view (`view.rs`).
+    sift_matches: Option<(f64, Vec<([f64; 2], [f64; 2])>)>,
     ibvs_error: Option<f64>,
     /// The goal view's yaw from the latest SIFT frames' homographies (rad), newest last.
     view_yaws: VecDeque<f64>,
@@ -370,6 +375,7 @@ impl TaskMachine {
             last_match_t: 0.0,
             last_match_region: None,
             sift: SiftCadence::starting(0.0),
+            sift_matches: None,
             ibvs_error: None,
             view_yaws: VecDeque::new(),
             pre_grasp: true,
@@ -764,7 +770,10 @@ impl TaskMachine {
         }
         let frame = obs.camera.as_ref().filter(|f| self.sift.take(f.t_s));
         if let Some(frame) = frame {
-            match match_goal(&self.config.goal, frame, self.last_match_region) {
+            let found = match_goal(&self.config.goal, frame, self.last_match_region);
+            let pairs = found.as_ref().map_or(Vec::new(), |m| m.pairs.clone());
+            self.sift_matches = Some((frame.t_s, pairs));
+            match found {
                 Ok(m) if m.pairs.len() >= 4 => {
                     self.last_match_t = obs.t_s;
                     self.last_match_region = region_around(&m.pairs, frame);

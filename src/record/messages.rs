@@ -142,6 +142,7 @@ pub fn step_name(step: &Step) -> &'static str {
         Step::Jogged(_) => "jogged",
         Step::Waited => "waited",
         Step::NoFrame => "no_frame",
+        Step::Held(_) => "held",
     }
 }
 

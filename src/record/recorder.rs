@@ -461,6 +461,10 @@ impl<P: ?Sized, O: Operator<P> + ?Sized> Operator<P> for RecordingOperator<'_, O
         answer
     }
 
+    fn holds(&mut self, obs: &Observation) -> Option<String> {
+        self.inner.holds(obs)
+    }
+
     fn refused(&mut self, reason: &str) {
         self.inner.refused(reason);
     }

@@ -105,14 +105,23 @@ impl Backend for Feed<'_> {
     }
 }
 
-/// Gives the recorded answer of the tick observed at the prompt's time.
+/// Gives the recorded answer of the tick observed at the prompt's time, and holds the robot in
+/// the ticks the recorded operator held it.
 struct Answers {
     by_time: HashMap<u64, Answer>,
+    /// Observation times (bits) of the ticks whose recorded step is a hold.
+    held: HashSet<u64>,
     used: HashSet<u64>,
     unanswered: usize,
 }
 
 impl<P: ?Sized> Operator<P> for Answers {
+    fn holds(&mut self, obs: &Observation) -> Option<String> {
+        self.held
+            .contains(&obs.t_s.to_bits())
+            .then(|| "held in the recording".to_string())
+    }
+
     fn answer(&mut self, _p: &Prompt, obs: &Observation, _f: &CameraFrame, _plant: &P) -> Answer {
         let key = obs.t_s.to_bits();
         match self.by_time.get(&key) {
@@ -233,8 +242,15 @@ pub fn replay(
         .filter_map(|t| t.answer.clone().map(|a| (t.obs.t_s.to_bits(), a)))
         .collect();
     let recorded_answers = by_time.len();
+    let held = rec
+        .ticks
+        .iter()
+        .filter(|t| t.command.as_ref().is_some_and(|c| c.step == "held"))
+        .map(|t| t.obs.t_s.to_bits())
+        .collect();
     let mut answers = Answers {
         by_time,
+        held,
         used: HashSet::new(),
         unanswered: 0,
     };

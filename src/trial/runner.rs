@@ -119,8 +119,20 @@ fn cause_of_error(e: &BackendError) -> FailureCause {
 }
 
 /// The simulator as a trial plant, behind the keep-out monitor and the Limiter.
-struct SimPlant {
+pub struct SimPlant {
     robot: Limiter<KeepOut<SimBackend>>,
+}
+
+impl SimPlant {
+    /// The simulator, for what it rendered and how near the arm came to the user.
+    pub fn sim(&self) -> &KeepOut<SimBackend> {
+        self.robot.inner()
+    }
+
+    /// The camera rig, for the next trial of the same scenario file.
+    pub fn into_rig(self) -> Option<CameraRig> {
+        self.robot.into_inner().into_inner().into_rig()
+    }
 }
 
 impl Plant for SimPlant {
@@ -258,13 +270,33 @@ pub fn run_trial_recorded(
         Some(r) => r,
         None => CameraRig::new(model, base, base_dir)?,
     };
-    let mut sim = SimBackend::with_rig(
-        model.clone(),
-        &scenario,
-        camera_rig,
-        opts.camera,
-        opts.stereo,
-    )?;
+    let (mut plant, setup) = start_sim(model, scenario, camera_rig, opts)?;
+    let outcome = drive_recorded(model, &mut plant, setup, opts, record);
+    tracing::info!(
+        frames = plant.sim().inner().frames_rendered(),
+        "camera frames rendered"
+    );
+    if let Some((t_s, c)) = plant.sim().closest(VolumeKind::User) {
+        tracing::info!(t_s, link = %c.link, volume = %c.volume, distance_m = c.distance_m,
+            "closest arm-user approach");
+    }
+    let outcome = outcome?;
+    *rig = plant.into_rig();
+    Ok(outcome)
+}
+
+/// The simulator of `scenario` (already randomized) rendering with `rig` (built from it or
+/// from the scenario it was randomized from) at `opts`' cameras, behind the keep-out monitor
+/// and the Limiter, and the trial prepared on it: the grasp planned from ground truth and the
+/// goal image enrolled.
+pub fn start_sim(
+    model: &RobotModel,
+    scenario: Scenario,
+    rig: CameraRig,
+    opts: &TrialOptions,
+) -> Result<(SimPlant, TrialSetup), TrialError> {
+    let goal = scenario.goal().ok_or(TrialError::NoGoal)?.clone();
+    let mut sim = SimBackend::with_rig(model.clone(), &scenario, rig, opts.camera, opts.stereo)?;
     let goal_start = sim
         .world()
         .object_pose(&goal.id)
@@ -284,21 +316,10 @@ pub fn run_trial_recorded(
             })
         },
     )?;
-    let mut plant = SimPlant {
+    let plant = SimPlant {
         robot: guarded(sim, CONTROL_PERIOD_S)?,
     };
-    let outcome = drive_recorded(model, &mut plant, setup, opts, record);
-    tracing::info!(
-        frames = plant.robot.inner().inner().frames_rendered(),
-        "camera frames rendered"
-    );
-    if let Some((t_s, c)) = plant.robot.inner().closest(VolumeKind::User) {
-        tracing::info!(t_s, link = %c.link, volume = %c.volume, distance_m = c.distance_m,
-            "closest arm-user approach");
-    }
-    let outcome = outcome?;
-    *rig = plant.robot.into_inner().into_inner().into_rig();
-    Ok(outcome)
+    Ok((plant, setup))
 }
 
 /// Runs a prepared trial on `plant` through the control loop and judges the outcome.

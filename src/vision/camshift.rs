@@ -140,6 +140,8 @@ pub struct CamShiftTracker {
     lost: Option<LostReason>,
     /// Where the robot's own parts appear: never tracked.
     excluded: ExcludedRegions,
+    /// The latest successful update's track and its frame's capture time (s, backend clock).
+    last_track: Option<(f64, Track)>,
 }
 
 /// HSV image and the saturation/value mask of an RGB frame.
@@ -326,6 +328,7 @@ impl CamShiftTracker {
             last_centroid_px: centroid,
             lost: None,
             excluded,
+            last_track: None,
         })
     }
 
@@ -337,6 +340,12 @@ impl CamShiftTracker {
             self.window.width,
             self.window.height,
         ]
+    }
+
+    /// The track of the latest successful [`CamShiftTracker::update`] and the capture time of
+    /// its frame (s, backend clock), for a live view; `None` before the first.
+    pub fn last_track(&self) -> Option<(f64, &Track)> {
+        self.last_track.as_ref().map(|(t, track)| (*t, track))
     }
 
     /// Whether the track has been lost (then every update returns the same [`TrackUpdate::Lost`]).
@@ -358,6 +367,7 @@ impl CamShiftTracker {
         match result {
             Ok(track) => {
                 self.last_centroid_px = Some(track.centroid_px);
+                self.last_track = Some((frame.t_s, track));
                 TrackUpdate::Tracked(track)
             }
             Err(reason) => {

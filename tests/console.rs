@@ -1,0 +1,837 @@
+//! The operator console end to end: `wmra console` runs in a child process on a free loopback
+//! port; headless Chromium, driven through chromedriver (WebDriver, `fantoccini`), is the
+//! person at the page; a plain WebSocket client watches the session's state as a second page.
+//! Needs Debian's `chromium` and `chromium-driver` (scripts/setup.sh installs them).
+//!
+//! With `WMRA_CONSOLE_SCREENSHOTS=DIR` the page's screenshots (selection, approach with the
+//! ellipse, grasp with the matches) are also written to DIR (docs/ keeps them).
+
+use std::io::{BufRead, BufReader, Read, Write};
+use std::net::{TcpListener, TcpStream};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+use fantoccini::actions::{
+    InputSource, KeyAction, KeyActions, MouseActions, PointerAction, MOUSE_BUTTON_LEFT,
+};
+use fantoccini::{Client, ClientBuilder, Locator};
+use futures_util::{SinkExt, StreamExt};
+use nalgebra::{Point3, Vector3};
+use serde_json::{json, Value};
+use tokio_tungstenite::tungstenite::Message;
+use wmra::backend::sim::scene::Scenario;
+use wmra::backend::sim::{ChairDriveLimits, SimWorld};
+use wmra::model::{scaled_intrinsics, RobotModel};
+use wmra::trial::operator::project;
+
+const CHROMIUM: &str = "/usr/bin/chromium";
+const CHROMEDRIVER: &str = "/usr/bin/chromedriver";
+/// The console's pacing in these tests (simulated seconds per wall second).
+const SPEED: &str = "4";
+
+fn scene_path() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/kitchen.toml")
+}
+
+/// A child process killed when dropped.
+struct Proc(Child);
+
+impl Drop for Proc {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+/// `wmra console ARGS`, and the address it printed (`http://127.0.0.1:PORT/...`).
+fn console(args: &[&str]) -> (Proc, String) {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_wmra"))
+        .arg("console")
+        .args(args)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::inherit())
+        .spawn()
+        .expect("wmra console starts");
+    let stdout = child.stdout.take().unwrap();
+    let mut line = String::new();
+    BufReader::new(stdout).read_line(&mut line).unwrap();
+    let url = line
+        .trim()
+        .strip_prefix("console: ")
+        .unwrap_or_else(|| panic!("the console printed {line:?}, not its address"))
+        .to_string();
+    (Proc(child), url)
+}
+
+fn free_port() -> u16 {
+    TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}
+
+/// The browser's processes: chromedriver, and on drop also every Chromium process started with
+/// this test's own profile directory (a panicking test cannot close its WebDriver session, and
+/// Chromium outlives a killed chromedriver).
+struct Browser {
+    _driver: Proc,
+    profile: tempdir::Dir,
+}
+
+impl Drop for Browser {
+    fn drop(&mut self) {
+        let mark = format!("--user-data-dir={}", self.profile.0.display());
+        let Ok(procs) = std::fs::read_dir("/proc") else {
+            return;
+        };
+        for p in procs.flatten() {
+            let Ok(pid) = p.file_name().to_string_lossy().parse::<u32>() else {
+                continue;
+            };
+            let cmdline = std::fs::read(p.path().join("cmdline")).unwrap_or_default();
+            if cmdline.split(|b| *b == 0).any(|arg| arg == mark.as_bytes()) {
+                let _ = Command::new("kill").arg("-9").arg(pid.to_string()).status();
+            }
+        }
+    }
+}
+
+/// chromedriver on a free port, and a headless Chromium session through it.
+async fn browser() -> (Browser, Client) {
+    for exe in [CHROMIUM, CHROMEDRIVER] {
+        assert!(
+            Path::new(exe).exists(),
+            "{exe} is missing: run scripts/setup.sh (Debian chromium and chromium-driver)"
+        );
+    }
+    let port = free_port();
+    let driver = Proc(
+        Command::new(CHROMEDRIVER)
+            .arg(format!("--port={port}"))
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .expect("chromedriver starts"),
+    );
+    let profile = tempdir::Dir::new("wmra-console-chromium");
+    let caps = json!({
+        "goog:chromeOptions": {
+            "binary": CHROMIUM,
+            "args": [
+                "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+                "--disable-background-networking", "--disable-component-update", "--disable-sync",
+                "--disable-dev-shm-usage", "--window-size=1120,900",
+                format!("--user-data-dir={}", profile.0.display()),
+            ]
+        }
+    });
+    let caps = caps.as_object().unwrap().clone();
+    let webdriver = format!("http://127.0.0.1:{port}");
+    let deadline = Instant::now() + Duration::from_secs(20);
+    let client = loop {
+        let connector = hyper_util::client::legacy::connect::HttpConnector::new();
+        match ClientBuilder::new(connector)
+            .capabilities(caps.clone())
+            .connect(&webdriver)
+            .await
+        {
+            Ok(c) => break c,
+            Err(e) if Instant::now() > deadline => panic!("no WebDriver session: {e}"),
+            Err(_) => tokio::time::sleep(Duration::from_millis(200)).await,
+        }
+    };
+    (
+        Browser {
+            _driver: driver,
+            profile,
+        },
+        client,
+    )
+}
+
+/// A fresh directory removed when dropped (the browser's profile).
+mod tempdir {
+    use std::path::PathBuf;
+
+    pub struct Dir(pub PathBuf);
+
+    impl Dir {
+        pub fn new(prefix: &str) -> Dir {
+            let p = std::env::temp_dir().join(format!("{prefix}-{}", std::process::id()));
+            let _ = std::fs::remove_dir_all(&p);
+            std::fs::create_dir_all(&p).unwrap();
+            Dir(p)
+        }
+    }
+
+    impl Drop for Dir {
+        fn drop(&mut self) {
+            let _ = std::fs::remove_dir_all(&self.0);
+        }
+    }
+}
+
+/// A second page, as a plain WebSocket client: everything the server sent it, and a way to
+/// send.
+struct Watcher {
+    texts: Arc<Mutex<Vec<Value>>>,
+    tx: tokio::sync::mpsc::UnboundedSender<String>,
+}
+
+impl Watcher {
+    async fn connect(url: &str) -> Watcher {
+        // http://127.0.0.1:PORT/?token=T -> ws://127.0.0.1:PORT/ws?token=T
+        let (page, query) = url.split_once('?').unwrap_or((url, ""));
+        let mut ws_url = format!("{}ws", page.replacen("http://", "ws://", 1));
+        if !query.is_empty() {
+            ws_url = format!("{ws_url}?{query}");
+        }
+        let (ws, _) = tokio_tungstenite::connect_async(ws_url)
+            .await
+            .expect("the watcher connects");
+        let (mut sink, mut stream) = ws.split();
+        let texts = Arc::new(Mutex::new(Vec::new()));
+        let seen = texts.clone();
+        tokio::spawn(async move {
+            while let Some(Ok(m)) = stream.next().await {
+                if let Message::Text(t) = m {
+                    if let Ok(v) = serde_json::from_str::<Value>(t.as_str()) {
+                        seen.lock().unwrap().push(v);
+                    }
+                }
+            }
+        });
+        let (tx, mut rx) = tokio::sync::mpsc::unbounded_channel::<String>();
+        tokio::spawn(async move {
+            while let Some(m) = rx.recv().await {
+                if sink.send(Message::Text(m.into())).await.is_err() {
+                    break;
+                }
+            }
+        });
+        Watcher { texts, tx }
+    }
+
+    fn send(&self, v: Value) {
+        self.tx.send(v.to_string()).unwrap();
+    }
+
+    /// The messages of `kind` received so far.
+    fn of(&self, kind: &str) -> Vec<Value> {
+        self.texts
+            .lock()
+            .unwrap()
+            .iter()
+            .filter(|v| v["type"] == kind)
+            .cloned()
+            .collect()
+    }
+
+    fn states(&self) -> Vec<Value> {
+        self.of("state")
+    }
+
+    fn latest(&self) -> Option<Value> {
+        self.states().pop()
+    }
+
+    /// Waits (up to `limit`) for a state, among those after the first `from`, that satisfies
+    /// `ok`, and returns it.
+    async fn wait_state(
+        &self,
+        from: usize,
+        what: &str,
+        limit: Duration,
+        ok: impl Fn(&Value) -> bool,
+    ) -> Value {
+        let deadline = Instant::now() + limit;
+        loop {
+            let states = self.states();
+            if let Some(s) = states.into_iter().skip(from).find(|s| ok(s)) {
+                return s;
+            }
+            assert!(
+                Instant::now() < deadline,
+                "no state with {what} within {limit:?}; latest: {}",
+                self.latest().map_or("none".into(), |s| brief(&s))
+            );
+            tokio::time::sleep(Duration::from_millis(50)).await;
+        }
+    }
+
+    /// Waits for a `refused` reply received after `before` replies.
+    async fn wait_refused(&self, before: usize) -> String {
+        let deadline = Instant::now() + Duration::from_secs(5);
+        loop {
+            if let Some(r) = self.of("refused").get(before) {
+                return r["reason"].as_str().unwrap_or_default().to_string();
+            }
+            assert!(Instant::now() < deadline, "no refusal came");
+            tokio::time::sleep(Duration::from_millis(20)).await;
+        }
+    }
+}
+
+fn brief(s: &Value) -> String {
+    format!(
+        "t {} phase {} step {} hold {} v {} w {}",
+        s["t_s"], s["phase"], s["step"], s["hold"], s["chair_v_m_s"], s["chair_omega_rad_s"]
+    )
+}
+
+fn f(v: &Value) -> f64 {
+    v.as_f64().unwrap_or(f64::NAN)
+}
+
+/// The largest measured speed in a state: chair (m/s, rad/s) and arm joints (rad/s).
+fn motion(s: &Value) -> f64 {
+    let arm = s["arm_rates_rad_s"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| f(r).abs())
+        .fold(0.0, f64::max);
+    arm.max(f(&s["chair_v_m_s"]).abs())
+        .max(f(&s["chair_omega_rad_s"]).abs())
+}
+
+/// The joint and wheel angles of a state (rad).
+fn pose(s: &Value) -> Vec<f64> {
+    let mut p: Vec<f64> = s["arm_q_rad"].as_array().unwrap().iter().map(f).collect();
+    p.extend(s["wheel_angles_rad"].as_array().unwrap().iter().map(f));
+    p
+}
+
+/// The largest change between two poses (rad).
+fn drift(a: &[f64], b: &[f64]) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f64::max)
+}
+
+/// A robot at rest moves its joints and wheels less than this (rad): the simulated chair
+/// settles on its wheels by some 1e-4 rad at a standstill.
+const REST_RAD: f64 = 1e-3;
+/// ... and its measured rates stay below this (m/s, rad/s).
+const REST_RATE: f64 = 5e-3;
+
+/// The largest measured arm joint rate in a state (rad/s).
+fn arm_motion(s: &Value) -> f64 {
+    s["arm_rates_rad_s"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| f(r).abs())
+        .fold(0.0, f64::max)
+}
+
+/// Whether a state's command is all zero (rates and chair).
+fn zero_command(s: &Value) -> bool {
+    let c = &s["command"];
+    c["arm_rates_rad_s"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .all(|r| f(r) == 0.0)
+        && f(&c["chair_v_m_s"]) == 0.0
+        && f(&c["chair_omega_rad_s"]) == 0.0
+}
+
+/// Checks a stop whose first held cycle was at `t_stop` (s), in the states after it (the
+/// watcher's; there must be some): every one is held with a zero command; the arm is at rest
+/// from 0.1 s after the stop; the chair, whose own drive ramps its speed down at its
+/// acceleration limits (1 m/s^2, 2 rad/s^2: `ChairDriveLimits`), slows monotonically and is at
+/// rest once that ramp has had time to end, plus 0.1 s; from then on nothing moves. Returns the
+/// measured time from the stop to the chair at rest (s).
+fn assert_stopped(states: &[Value], t_stop: f64, what: &str) -> f64 {
+    let before = states
+        .iter()
+        .rev()
+        .find(|s| f(&s["t_s"]) < t_stop)
+        .expect("a state before the stop");
+    let (v0, w0) = (
+        f(&before["chair_v_m_s"]).abs(),
+        f(&before["chair_omega_rad_s"]).abs(),
+    );
+    let limits = ChairDriveLimits::default();
+    let ramp = (v0 / limits.max_accel_m_s2).max(w0 / limits.max_alpha_rad_s2);
+    let t_rest = t_stop + ramp + 0.1;
+    let after: Vec<&Value> = states.iter().filter(|s| f(&s["t_s"]) >= t_stop).collect();
+    assert!(
+        after.iter().any(|s| f(&s["t_s"]) >= t_rest + 0.5),
+        "{what}: no states 0.5 s after the chair should be at rest"
+    );
+    let (mut v_prev, mut w_prev) = (v0, w0);
+    let mut chair_at_rest = None;
+    let mut p0 = None;
+    for s in &after {
+        let t = f(&s["t_s"]);
+        assert_eq!(s["step"], "held", "{what}: {}", brief(s));
+        assert!(
+            zero_command(s),
+            "{what}: a command while held: {}",
+            s["command"]
+        );
+        if t >= t_stop + 0.1 {
+            assert!(
+                arm_motion(s) < REST_RATE,
+                "{what}: the arm moves: {}",
+                brief(s)
+            );
+        }
+        let (v, w) = (f(&s["chair_v_m_s"]).abs(), f(&s["chair_omega_rad_s"]).abs());
+        assert!(
+            v <= v_prev + 0.01 && w <= w_prev + 0.01,
+            "{what}: the chair sped up while stopping: {}",
+            brief(s)
+        );
+        (v_prev, w_prev) = (v, w);
+        if motion(s) < REST_RATE {
+            chair_at_rest.get_or_insert(t - t_stop);
+        }
+        if t >= t_rest {
+            assert!(
+                motion(s) < REST_RATE,
+                "{what}: still moving {:.3} s after the stop (ramp {ramp:.3} s): {}",
+                t - t_stop,
+                brief(s)
+            );
+            let p = p0.get_or_insert_with(|| pose(s));
+            let d = drift(&pose(s), p);
+            assert!(
+                d < REST_RAD,
+                "{what}: moved {d} rad while held: {}",
+                brief(s)
+            );
+        }
+    }
+    let stopped = chair_at_rest.expect("the chair came to rest");
+    eprintln!(
+        "{what}: from {v0:.3} m/s and {w0:.3} rad/s at rest {stopped:.2} s after the stop \
+         (the drive's ramp alone takes {ramp:.2} s); {} held states",
+        after.len()
+    );
+    stopped
+}
+
+async fn js(c: &Client, expr: &str) -> Value {
+    c.execute(&format!("return {expr};"), vec![]).await.unwrap()
+}
+
+async fn wait_js(c: &Client, expr: &str, limit: Duration) -> Value {
+    let deadline = Instant::now() + limit;
+    loop {
+        let v = js(c, expr).await;
+        if v.as_bool() == Some(true) {
+            return v;
+        }
+        assert!(
+            Instant::now() < deadline,
+            "`{expr}` not true within {limit:?}; page state: {}",
+            js(c, "JSON.stringify({frames: wmra.frames, phase: wmra.state && wmra.state.phase, msgs: wmra.messages.slice(-3)})").await
+        );
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    }
+}
+
+/// Saves a screenshot of the page as `name`.png (under the test's target folder, and under
+/// `WMRA_CONSOLE_SCREENSHOTS` when set), made small: at most 800 px wide, < 200 KB.
+async fn screenshot(c: &Client, name: &str) {
+    let png = c.screenshot().await.unwrap();
+    let img = image::load_from_memory(&png).unwrap();
+    let img = if img.width() > 800 {
+        img.resize(
+            800,
+            800 * img.height() / img.width(),
+            image::imageops::FilterType::Triangle,
+        )
+    } else {
+        img
+    };
+    let mut dirs = vec![PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("console")];
+    if let Ok(d) = std::env::var("WMRA_CONSOLE_SCREENSHOTS") {
+        dirs.push(PathBuf::from(d));
+    }
+    for d in dirs {
+        std::fs::create_dir_all(&d).unwrap();
+        let path = d.join(format!("{name}.png"));
+        img.to_rgb8().save(&path).unwrap();
+        let size = std::fs::metadata(&path).unwrap().len();
+        assert!(size < 200_000, "{} is {size} bytes", path.display());
+    }
+}
+
+/// Where the goal object's centre (raised by `lift` of its height) appears in the first frame
+/// of the scene at `seed`, from ground truth, as the trials' scripted operator computes it.
+fn goal_pixel(model: &RobotModel, width: u32, height: u32, lift: f64) -> (f64, f64) {
+    let base = Scenario::load(&scene_path()).unwrap();
+    let scenario = base.randomized(base.seed);
+    let goal = scenario.goal().unwrap().clone();
+    let world = SimWorld::new(model, &scenario).unwrap();
+    let camera = world.frame_pose(model, "camera_optical").unwrap();
+    let centre = world.object_pose(&goal.id).unwrap();
+    let point = Point3::from(centre.translation.vector) + Vector3::z() * (lift * goal.height_m());
+    let native = model.sensors.camera("camera_optical").unwrap().intrinsics;
+    let k = scaled_intrinsics(&native, width, height);
+    project(&camera, &k, &point).expect("the goal is in view at the start")
+}
+
+/// Clicks the video at frame pixel `(u, v)` with the mouse.
+async fn click_frame(c: &Client, u: f64, v: f64) {
+    let video = c.find(Locator::Id("video")).await.unwrap();
+    let size = js(
+        c,
+        "(v => [v.getBoundingClientRect().width, v.getBoundingClientRect().height, v.width, v.height])(document.getElementById('video'))",
+    )
+    .await;
+    let s: Vec<f64> = size.as_array().unwrap().iter().map(f).collect();
+    let (x, y) = (u / s[2] * s[0] - s[0] / 2.0, v / s[3] * s[1] - s[1] / 2.0);
+    let mouse = MouseActions::new("mouse".into())
+        .then(PointerAction::MoveToElement {
+            element: video,
+            duration: None,
+            x: x.round(),
+            y: y.round(),
+        })
+        .then(PointerAction::Down {
+            button: MOUSE_BUTTON_LEFT,
+        })
+        .then(PointerAction::Up {
+            button: MOUSE_BUTTON_LEFT,
+        });
+    c.perform_actions(mouse).await.unwrap();
+}
+
+/// Clicks the goal, trying higher and lower on it when the task refuses a click (as the
+/// scripted operator does), until the approach starts.
+async fn select_goal(c: &Client, watcher: &Watcher, model: &RobotModel) {
+    let (w, h) = (
+        f(&js(c, "wmra.frameW").await) as u32,
+        f(&js(c, "wmra.frameH").await) as u32,
+    );
+    for lift in [0.0, 0.25, -0.25, 0.4] {
+        let (u, v) = goal_pixel(model, w, h, lift);
+        let notices = watcher.of("notice").len();
+        click_frame(c, u, v).await;
+        let deadline = Instant::now() + Duration::from_secs(5);
+        while Instant::now() < deadline {
+            if watcher.latest().is_some_and(|s| s["phase"] == "approach") {
+                return;
+            }
+            if watcher.of("notice").len() > notices {
+                break;
+            }
+            tokio::time::sleep(Duration::from_millis(50)).await;
+        }
+    }
+    panic!("no click on the goal started the approach");
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_person_runs_the_task_from_the_browser_and_stop_holds_the_robot() {
+    let started = Instant::now();
+    let model = RobotModel::load_default().unwrap();
+    let scene = scene_path();
+    let (_console, url) = console(&[
+        "--scene",
+        scene.to_str().unwrap(),
+        "--speed",
+        SPEED,
+        "--bind",
+        "127.0.0.1:0",
+    ]);
+    let (_browser, c) = browser().await;
+    c.goto(&url).await.unwrap();
+
+    // The page loads, takes control, and frames arrive and change.
+    wait_js(
+        &c,
+        "wmra.frames >= 3 && wmra.id !== null && wmra.holder === wmra.id",
+        Duration::from_secs(60),
+    )
+    .await;
+    let (n0, t0) = (
+        f(&js(&c, "wmra.frames").await),
+        f(&js(&c, "wmra.lastFrameT").await),
+    );
+    tokio::time::sleep(Duration::from_secs(1)).await;
+    let (n1, t1) = (
+        f(&js(&c, "wmra.frames").await),
+        f(&js(&c, "wmra.lastFrameT").await),
+    );
+    // 20 a second when the simulator keeps up; fewer on a loaded machine.
+    assert!(n1 >= n0 + 3.0, "{} frames in a wall second", n1 - n0);
+    assert!(t1 > t0, "the frames' times do not advance: {t0} -> {t1}");
+    eprintln!(
+        "frames: {} in 1 s of wall time ({t0:.2} -> {t1:.2} s simulated)",
+        n1 - n0
+    );
+    let picture0 = js(&c, "document.getElementById('video').toDataURL()").await;
+
+    // A second page watches and cannot command.
+    let watcher = Watcher::connect(&url).await;
+    let s = watcher
+        .wait_state(0, "a holder", Duration::from_secs(10), |s| {
+            !s["holder"].is_null()
+        })
+        .await;
+    let welcome = watcher
+        .of("welcome")
+        .pop()
+        .expect("the watcher is welcomed");
+    assert_ne!(
+        s["holder"], welcome["id"],
+        "the watcher must not hold control"
+    );
+    for m in [
+        json!({"type": "take_control"}),
+        json!({"type": "click", "u_px": 160, "v_px": 120}),
+        json!({"type": "jog", "tool_twist": [0, 0, 0, 0, 0, 0], "chair_v_m_s": 0.2, "chair_omega_rad_s": 0}),
+        json!({"type": "restart"}),
+    ] {
+        let before = watcher.of("refused").len();
+        watcher.send(m.clone());
+        let why = watcher.wait_refused(before).await;
+        assert!(why.contains("has control"), "{m}: {why}");
+    }
+
+    // The page's own bad commands are refused with a message, and nothing moves.
+    let at_rest = pose(&watcher.latest().unwrap());
+    for (m, expect) in [
+        (
+            json!({"type": "click", "u_px": 400, "v_px": 100}),
+            "outside",
+        ),
+        (
+            json!({"type": "jog", "tool_twist": [0, 0, 0, 0, 0, 0], "chair_v_m_s": 3.0, "chair_omega_rad_s": 0}),
+            "within",
+        ),
+        (json!({"type": "fly"}), "not a console message"),
+    ] {
+        let before = f(&js(&c, "wmra.messages.length").await) as usize;
+        c.execute("wmra.send(arguments[0]);", vec![m.clone()])
+            .await
+            .unwrap();
+        let cond = format!("wmra.messages.length > {before} && wmra.messages[wmra.messages.length - 1].includes('Refused')");
+        wait_js(&c, &cond, Duration::from_secs(5)).await;
+        let last = js(&c, "wmra.messages[wmra.messages.length - 1]").await;
+        assert!(last.as_str().unwrap().contains(expect), "{m}: {last}");
+    }
+    tokio::time::sleep(Duration::from_millis(500)).await;
+    let still = pose(&watcher.latest().unwrap());
+    assert!(
+        drift(&at_rest, &still) < REST_RAD,
+        "a refused command moved the robot: {at_rest:?} -> {still:?}"
+    );
+    screenshot(&c, "console-selection").await;
+
+    // Clicking the goal's pixel (from ground truth) starts the approach; the ellipse is drawn.
+    select_goal(&c, &watcher, &model).await;
+    wait_js(&c, "wmra.ellipsesDrawn >= 5", Duration::from_secs(20)).await;
+    let e = js(&c, "wmra.lastEllipse").await;
+    assert!(f(&e["size_px"][0]) > 2.0, "ellipse {e}");
+    let moving = watcher
+        .wait_state(0, "motion in the approach", Duration::from_secs(30), |s| {
+            s["phase"] == "approach" && motion(s) > 0.02
+        })
+        .await;
+    eprintln!("approach under way: {}", brief(&moving));
+    screenshot(&c, "console-approach").await;
+    assert_ne!(
+        js(&c, "document.getElementById('video').toDataURL()").await,
+        picture0,
+        "the picture never changed"
+    );
+
+    // STOP (the Space key) during the approach: at rest within 0.1 s of simulated time, and
+    // nothing moves until released.
+    let before_stop = watcher.states().len();
+    let keys = KeyActions::new("keys".into())
+        .then(KeyAction::Down { value: ' ' })
+        .then(KeyAction::Up { value: ' ' });
+    c.perform_actions(keys).await.unwrap();
+    let first = watcher
+        .wait_state(before_stop, "the STOP", Duration::from_secs(5), |s| {
+            s["step"] == "held"
+        })
+        .await;
+    let t_stop = watcher.states()[before_stop..]
+        .iter()
+        .find(|s| s["step"] == "held")
+        .map(|s| f(&s["t_s"]))
+        .unwrap();
+    assert!(first["stop"].as_str().unwrap().contains("STOP"), "{first}");
+    watcher
+        .wait_state(0, "2 s after the STOP", Duration::from_secs(30), |s| {
+            f(&s["t_s"]) > t_stop + 2.0
+        })
+        .await;
+    assert_stopped(&watcher.states(), t_stop, "STOP");
+    assert_eq!(watcher.latest().unwrap()["phase"], "approach");
+    // Releasing (the page's button) lets the approach go on where it was.
+    c.find(Locator::Id("release"))
+        .await
+        .unwrap()
+        .click()
+        .await
+        .unwrap();
+    let resumed = watcher
+        .wait_state(
+            0,
+            "motion after the release",
+            Duration::from_secs(20),
+            |s| f(&s["t_s"]) > t_stop + 0.2 && s["step"] != "held" && motion(s) > 0.02,
+        )
+        .await;
+    eprintln!("resumed: {}", brief(&resumed));
+
+    // The run goes on to the grasp (SIFT matches shown) and to done, with success on the page.
+    wait_js(&c, "wmra.matchFramesDrawn >= 2", Duration::from_secs(90)).await;
+    screenshot(&c, "console-grasp").await;
+    wait_js(&c, "wmra.outcome !== null", Duration::from_secs(120)).await;
+    let outcome = js(&c, "wmra.outcome").await;
+    assert_eq!(outcome["success"], true, "{outcome}");
+    let shown = c
+        .find(Locator::Id("outcome-text"))
+        .await
+        .unwrap()
+        .text()
+        .await
+        .unwrap();
+    assert!(shown.contains("SUCCESS"), "{shown}");
+    let phases: Vec<String> = watcher
+        .states()
+        .iter()
+        .map(|s| s["phase"].as_str().unwrap().to_string())
+        .collect();
+    assert!(phases.iter().any(|p| p == "done"), "never done");
+    let speeds: Vec<f64> = watcher
+        .states()
+        .iter()
+        .filter_map(|s| s["speed"].as_f64())
+        .collect();
+    eprintln!(
+        "done: {outcome}; speed achieved {:.2}..{:.2}x; {:.0} s of wall time so far",
+        speeds.iter().cloned().fold(f64::INFINITY, f64::min),
+        speeds.iter().cloned().fold(0.0, f64::max),
+        started.elapsed().as_secs_f64()
+    );
+
+    // Start again; closing the tab mid-approach stops the robot (the dead-man).
+    c.find(Locator::Id("restart"))
+        .await
+        .unwrap()
+        .click()
+        .await
+        .unwrap();
+    wait_js(&c, "wmra.outcome === null && wmra.state !== null && wmra.state.phase === 'await_selection' && wmra.frames > 0", Duration::from_secs(60)).await;
+    let runs_before = watcher.states().len();
+    select_goal(&c, &watcher, &model).await;
+    watcher
+        .wait_state(
+            runs_before,
+            "motion in the second approach",
+            Duration::from_secs(30),
+            |s| s["phase"] == "approach" && motion(s) > 0.02,
+        )
+        .await;
+    let before_close = watcher.states().len();
+    let page = c.window().await.unwrap();
+    let other = c.new_window(true).await.unwrap();
+    c.switch_to_window(page).await.unwrap();
+    c.close_window().await.unwrap();
+    c.switch_to_window(other.handle).await.unwrap();
+    let closed = watcher
+        .wait_state(
+            before_close,
+            "the dead-man after the tab closed",
+            Duration::from_secs(5),
+            |s| s["step"] == "held" && s["hold"].as_str().is_some_and(|r| r.contains("closed")),
+        )
+        .await;
+    let t_closed = watcher.states()[before_close..]
+        .iter()
+        .find(|s| s["step"] == "held")
+        .map(|s| f(&s["t_s"]))
+        .expect("a held cycle after the tab closed");
+    assert!(closed["holder"].is_null());
+    watcher
+        .wait_state(
+            runs_before,
+            "2 s after the tab closed",
+            Duration::from_secs(30),
+            |s| f(&s["t_s"]) > t_closed + 2.0,
+        )
+        .await;
+    assert_stopped(&watcher.states()[before_close..], t_closed, "tab closed");
+
+    // Control passes only when the holder has let go: now the watcher may take it, must
+    // release the latched stop, and its silence trips the dead-man.
+    watcher.send(json!({"type": "take_control"}));
+    watcher.send(json!({"type": "release"}));
+    let silent = watcher
+        .wait_state(
+            runs_before,
+            "the heartbeat dead-man",
+            Duration::from_secs(10),
+            |s| s["stop"].as_str().is_some_and(|r| r.contains("heartbeat")),
+        )
+        .await;
+    eprintln!("silent holder stopped: {}", brief(&silent));
+    let _ = c.close().await;
+    eprintln!(
+        "browser test: {:.0} s of wall time",
+        started.elapsed().as_secs_f64()
+    );
+}
+
+/// One HTTP/1.1 request to `127.0.0.1:port`; the status code of the answer.
+fn status(port: u16, request: &str) -> u16 {
+    let mut s = TcpStream::connect(("127.0.0.1", port)).unwrap();
+    s.set_read_timeout(Some(Duration::from_secs(10))).unwrap();
+    s.write_all(request.as_bytes()).unwrap();
+    let mut head = [0u8; 12];
+    s.read_exact(&mut head).unwrap();
+    std::str::from_utf8(&head[9..12]).unwrap().parse().unwrap()
+}
+
+#[test]
+fn a_non_loopback_bind_needs_the_token() {
+    let scene = scene_path();
+    let (_console, url) = console(&[
+        "--scene",
+        scene.to_str().unwrap(),
+        "--bind",
+        "0.0.0.0:0",
+        "--token",
+        "s3cret",
+    ]);
+    // http://HOST:PORT/?token=s3cret
+    let port: u16 = url
+        .rsplit(':')
+        .next()
+        .and_then(|p| p.split('/').next())
+        .and_then(|p| p.parse().ok())
+        .unwrap_or_else(|| panic!("no port in {url}"));
+    assert!(url.ends_with("/?token=s3cret"), "{url}");
+    let get = |path: &str, headers: &str| {
+        format!("GET {path} HTTP/1.1\r\nHost: 127.0.0.1\r\n{headers}\r\n")
+    };
+    let plain = "Connection: close\r\n";
+    let upgrade = "Upgrade: websocket\r\nConnection: Upgrade\r\nSec-WebSocket-Version: 13\r\n\
+                   Sec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\n";
+    assert_eq!(status(port, &get("/", plain)), 401);
+    assert_eq!(status(port, &get("/?token=wrong", plain)), 401);
+    assert_eq!(status(port, &get("/ws", upgrade)), 401);
+    assert_eq!(status(port, &get("/?token=s3cret", plain)), 200);
+    assert_eq!(status(port, &get("/ws?token=s3cret", upgrade)), 101);
+
+    // Without --token, a non-loopback bind makes one up and prints it.
+    let (_console, url) = console(&["--scene", scene.to_str().unwrap(), "--bind", "0.0.0.0:0"]);
+    let token = url.split("?token=").nth(1).unwrap_or_default();
+    assert!(token.len() >= 16, "no token printed: {url}");
+}
