@@ -10,6 +10,7 @@ use std::io::{BufRead, BufReader, Read, Write};
 use std::net::{TcpListener, TcpStream};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
@@ -30,6 +31,10 @@ const CHROMIUM: &str = "/usr/bin/chromium";
 const CHROMEDRIVER: &str = "/usr/bin/chromedriver";
 /// The console's pacing in these tests (simulated seconds per wall second).
 const SPEED: &str = "4";
+
+/// The tests run one at a time: each starts a console (and one a browser), and the hardware
+/// path's real-time deadlines do not stand two of them on a two-core machine.
+static ONE_AT_A_TIME: tokio::sync::Mutex<()> = tokio::sync::Mutex::const_new(());
 
 fn scene_path() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/kitchen.toml")
@@ -123,7 +128,7 @@ async fn browser() -> (Browser, Client) {
             "args": [
                 "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
                 "--disable-background-networking", "--disable-component-update", "--disable-sync",
-                "--disable-dev-shm-usage", "--window-size=1120,900",
+                "--disable-dev-shm-usage", "--window-size=1000,820",
                 format!("--user-data-dir={}", profile.0.display()),
             ]
         }
@@ -178,6 +183,8 @@ mod tempdir {
 /// send.
 struct Watcher {
     texts: Arc<Mutex<Vec<Value>>>,
+    /// Camera frames received (binary messages).
+    frames: Arc<AtomicUsize>,
     tx: tokio::sync::mpsc::UnboundedSender<String>,
 }
 
@@ -194,13 +201,20 @@ impl Watcher {
             .expect("the watcher connects");
         let (mut sink, mut stream) = ws.split();
         let texts = Arc::new(Mutex::new(Vec::new()));
-        let seen = texts.clone();
+        let frames = Arc::new(AtomicUsize::new(0));
+        let (seen, counted) = (texts.clone(), frames.clone());
         tokio::spawn(async move {
             while let Some(Ok(m)) = stream.next().await {
-                if let Message::Text(t) = m {
-                    if let Ok(v) = serde_json::from_str::<Value>(t.as_str()) {
-                        seen.lock().unwrap().push(v);
+                match m {
+                    Message::Text(t) => {
+                        if let Ok(v) = serde_json::from_str::<Value>(t.as_str()) {
+                            seen.lock().unwrap().push(v);
+                        }
                     }
+                    Message::Binary(_) => {
+                        counted.fetch_add(1, Ordering::SeqCst);
+                    }
+                    _ => {}
                 }
             }
         });
@@ -212,11 +226,22 @@ impl Watcher {
                 }
             }
         });
-        Watcher { texts, tx }
+        Watcher { texts, frames, tx }
     }
 
     fn send(&self, v: Value) {
         self.tx.send(v.to_string()).unwrap();
+    }
+
+    /// Sends a heartbeat every 0.1 s from now on, as the page does.
+    fn beat(&self) {
+        let tx = self.tx.clone();
+        tokio::spawn(async move {
+            let beat = json!({"type": "heartbeat"}).to_string();
+            while tx.send(beat.clone()).is_ok() {
+                tokio::time::sleep(Duration::from_millis(100)).await;
+            }
+        });
     }
 
     /// The messages of `kind` received so far.
@@ -344,45 +369,60 @@ fn zero_command(s: &Value) -> bool {
 /// Checks a stop whose first held cycle was at `t_stop` (s), in the states after it (the
 /// watcher's; there must be some): every one is held with a zero command; the arm is at rest
 /// from 0.1 s after the stop; the chair, whose own drive ramps its speed down at its
-/// acceleration limits (1 m/s^2, 2 rad/s^2: `ChairDriveLimits`), slows monotonically and is at
-/// rest once that ramp has had time to end, plus 0.1 s; from then on nothing moves. Returns the
-/// measured time from the stop to the chair at rest (s).
+/// acceleration limits (1 m/s^2, 2 rad/s^2: `ChairDriveLimits`), slows monotonically from 0.1 s
+/// after the stop (the command of the cycle before the stop may still be in force for a period)
+/// and is at rest once that ramp has had time to end, plus 0.1 s; from then on nothing moves.
+/// Returns the measured time from the stop to the chair at rest (s).
 fn assert_stopped(states: &[Value], t_stop: f64, what: &str) -> f64 {
     let before = states
         .iter()
         .rev()
         .find(|s| f(&s["t_s"]) < t_stop)
         .expect("a state before the stop");
-    let (v0, w0) = (
-        f(&before["chair_v_m_s"]).abs(),
-        f(&before["chair_omega_rad_s"]).abs(),
+    assert!(
+        before["step"] != "held",
+        "{what}: held before the stop: {}",
+        brief(before)
     );
+    let after: Vec<&Value> = states.iter().filter(|s| f(&s["t_s"]) >= t_stop).collect();
+    let peak = |key: &str| {
+        after
+            .iter()
+            .filter(|s| f(&s["t_s"]) < t_stop + 0.1)
+            .map(|s| f(&s[key]).abs())
+            .fold(f(&before[key]).abs(), f64::max)
+    };
+    let (v0, w0) = (peak("chair_v_m_s"), peak("chair_omega_rad_s"));
     let limits = ChairDriveLimits::default();
     let ramp = (v0 / limits.max_accel_m_s2).max(w0 / limits.max_alpha_rad_s2);
     let t_rest = t_stop + ramp + 0.1;
-    let after: Vec<&Value> = states.iter().filter(|s| f(&s["t_s"]) >= t_stop).collect();
     assert!(
         after.iter().any(|s| f(&s["t_s"]) >= t_rest + 0.5),
         "{what}: no states 0.5 s after the chair should be at rest"
     );
     let (mut v_prev, mut w_prev) = (v0, w0);
+    let after: Vec<&Value> = after
+        .into_iter()
+        .filter(|s| {
+            let early = f(&s["t_s"]) < t_stop + 0.1;
+            assert_eq!(s["step"], "held", "{what}: {}", brief(s));
+            assert!(
+                zero_command(s),
+                "{what}: a command while held: {}",
+                s["command"]
+            );
+            !early
+        })
+        .collect();
     let mut chair_at_rest = None;
     let mut p0 = None;
     for s in &after {
         let t = f(&s["t_s"]);
-        assert_eq!(s["step"], "held", "{what}: {}", brief(s));
         assert!(
-            zero_command(s),
-            "{what}: a command while held: {}",
-            s["command"]
+            arm_motion(s) < REST_RATE,
+            "{what}: the arm moves: {}",
+            brief(s)
         );
-        if t >= t_stop + 0.1 {
-            assert!(
-                arm_motion(s) < REST_RATE,
-                "{what}: the arm moves: {}",
-                brief(s)
-            );
-        }
         let (v, w) = (f(&s["chair_v_m_s"]).abs(), f(&s["chair_omega_rad_s"]).abs());
         assert!(
             v <= v_prev + 0.01 && w <= w_prev + 0.01,
@@ -439,14 +479,15 @@ async fn wait_js(c: &Client, expr: &str, limit: Duration) -> Value {
 }
 
 /// Saves a screenshot of the page as `name`.png (under the test's target folder, and under
-/// `WMRA_CONSOLE_SCREENSHOTS` when set), made small: at most 800 px wide, < 200 KB.
+/// `WMRA_CONSOLE_SCREENSHOTS` when set), made small: at most 720 px wide, < 200 KB.
 async fn screenshot(c: &Client, name: &str) {
+    c.execute("window.scrollTo(0, 0);", vec![]).await.unwrap();
     let png = c.screenshot().await.unwrap();
     let img = image::load_from_memory(&png).unwrap();
-    let img = if img.width() > 800 {
+    let img = if img.width() > 720 {
         img.resize(
-            800,
-            800 * img.height() / img.width(),
+            720,
+            720 * img.height() / img.width(),
             image::imageops::FilterType::Triangle,
         )
     } else {
@@ -533,6 +574,7 @@ async fn select_goal(c: &Client, watcher: &Watcher, model: &RobotModel) {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_person_runs_the_task_from_the_browser_and_stop_holds_the_robot() {
+    let _one = ONE_AT_A_TIME.lock().await;
     let started = Instant::now();
     let model = RobotModel::load_default().unwrap();
     let scene = scene_path();
@@ -635,8 +677,8 @@ async fn a_person_runs_the_task_from_the_browser_and_stop_holds_the_robot() {
     let e = js(&c, "wmra.lastEllipse").await;
     assert!(f(&e["size_px"][0]) > 2.0, "ellipse {e}");
     let moving = watcher
-        .wait_state(0, "motion in the approach", Duration::from_secs(30), |s| {
-            s["phase"] == "approach" && motion(s) > 0.02
+        .wait_state(0, "the chair under way", Duration::from_secs(30), |s| {
+            s["phase"] == "approach" && f(&s["chair_v_m_s"]) > 0.15
         })
         .await;
     eprintln!("approach under way: {}", brief(&moving));
@@ -670,7 +712,11 @@ async fn a_person_runs_the_task_from_the_browser_and_stop_holds_the_robot() {
             f(&s["t_s"]) > t_stop + 2.0
         })
         .await;
-    assert_stopped(&watcher.states(), t_stop, "STOP");
+    assert_stopped(
+        &watcher.states()[before_stop.saturating_sub(5)..],
+        t_stop,
+        "STOP",
+    );
     assert_eq!(watcher.latest().unwrap()["phase"], "approach");
     // Releasing (the page's button) lets the approach go on where it was.
     c.find(Locator::Id("release"))
@@ -767,7 +813,11 @@ async fn a_person_runs_the_task_from_the_browser_and_stop_holds_the_robot() {
             |s| f(&s["t_s"]) > t_closed + 2.0,
         )
         .await;
-    assert_stopped(&watcher.states()[before_close..], t_closed, "tab closed");
+    assert_stopped(
+        &watcher.states()[before_close.saturating_sub(5)..],
+        t_closed,
+        "tab closed",
+    );
 
     // Control passes only when the holder has let go: now the watcher may take it, must
     // release the latched stop, and its silence trips the dead-man.
@@ -789,6 +839,107 @@ async fn a_person_runs_the_task_from_the_browser_and_stop_holds_the_robot() {
     );
 }
 
+/// `wmra console --backend hw --config tests/hil.toml`: the same console drives the hardware
+/// path against the emulators (in real time), with a plain WebSocket client as the page: frames
+/// arrive, the goal's pixel starts the approach, STOP holds the robot and releasing it lets the
+/// approach go on.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_hardware_path_runs_behind_the_same_console() {
+    let _one = ONE_AT_A_TIME.lock().await;
+    let model = RobotModel::load_default().unwrap();
+    let config = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/hil.toml");
+    let (_console, url) = console(&[
+        "--backend",
+        "hw",
+        "--config",
+        config.to_str().unwrap(),
+        "--bind",
+        "127.0.0.1:0",
+    ]);
+    let page = Watcher::connect(&url).await;
+    page.send(json!({"type": "take_control"}));
+    page.beat();
+    let id = page
+        .wait_state(0, "a holder", Duration::from_secs(60), |s| {
+            !s["holder"].is_null()
+        })
+        .await["holder"]
+        .clone();
+    assert_eq!(
+        page.of("welcome")[0]["id"],
+        id,
+        "the page did not get control"
+    );
+    let deadline = Instant::now() + Duration::from_secs(20);
+    while page.frames.load(Ordering::SeqCst) < 5 {
+        assert!(
+            Instant::now() < deadline,
+            "no frames from the emulated camera"
+        );
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    }
+    let mut approach = None;
+    for lift in [0.0, 0.25, -0.25, 0.4] {
+        let (u, v) = goal_pixel(&model, 320, 240, lift);
+        let from = page.states().len();
+        page.send(json!({"type": "click", "u_px": u, "v_px": v}));
+        let notices = page.of("notice").len();
+        let deadline = Instant::now() + Duration::from_secs(5);
+        while Instant::now() < deadline && page.of("notice").len() == notices {
+            if page.states()[from..]
+                .iter()
+                .any(|s| s["phase"] == "approach")
+            {
+                approach = Some(from);
+                break;
+            }
+            tokio::time::sleep(Duration::from_millis(50)).await;
+        }
+        if approach.is_some() {
+            break;
+        }
+    }
+    let from = approach.expect("no click on the goal started the approach");
+    page.wait_state(
+        from,
+        "motion in the approach",
+        Duration::from_secs(30),
+        |s| s["phase"] == "approach" && motion(s) > 0.02,
+    )
+    .await;
+    let before_stop = page.states().len();
+    page.send(json!({"type": "stop"}));
+    let held = page
+        .wait_state(before_stop, "the STOP", Duration::from_secs(5), |s| {
+            s["step"] == "held"
+        })
+        .await;
+    let t_stop = f(&held["t_s"]);
+    page.wait_state(
+        before_stop,
+        "2 s after the STOP",
+        Duration::from_secs(10),
+        |s| f(&s["t_s"]) > t_stop + 2.0,
+    )
+    .await;
+    assert_stopped(
+        &page.states()[before_stop.saturating_sub(5)..],
+        t_stop,
+        "hardware path STOP",
+    );
+    let before_release = page.states().len();
+    page.send(json!({"type": "release"}));
+    page.wait_state(
+        before_release,
+        "motion after the release",
+        Duration::from_secs(20),
+        |s| s["step"] != "held" && motion(s) > 0.02,
+    )
+    .await;
+    let faults = page.of("outcome");
+    assert!(faults.is_empty(), "the run ended: {faults:?}");
+}
+
 /// One HTTP/1.1 request to `127.0.0.1:port`; the status code of the answer.
 fn status(port: u16, request: &str) -> u16 {
     let mut s = TcpStream::connect(("127.0.0.1", port)).unwrap();
@@ -801,6 +952,7 @@ fn status(port: u16, request: &str) -> u16 {
 
 #[test]
 fn a_non_loopback_bind_needs_the_token() {
+    let _one = ONE_AT_A_TIME.blocking_lock();
     let scene = scene_path();
     let (_console, url) = console(&[
         "--scene",

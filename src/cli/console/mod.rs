@@ -139,7 +139,7 @@ impl<P: TrialPlant> Judge<P> for ConsoleJudge<'_> {
 /// person starts again, or Ctrl-C: whether it succeeded and how it ended, in words.
 fn run_once<P: TrialPlant>(
     model: &RobotModel,
-    hub: &Hub,
+    hub: &Arc<Hub>,
     plant: &mut P,
     setup: TrialSetup,
     speed: Option<f64>,
@@ -216,7 +216,7 @@ fn run_once<P: TrialPlant>(
 /// previous one, to reuse what it can), until Ctrl-C.
 fn serve_runs<P: TrialPlant>(
     model: &RobotModel,
-    hub: &Hub,
+    hub: &Arc<Hub>,
     speed: Option<f64>,
     interrupted: &Arc<AtomicBool>,
     mut start: impl FnMut(Option<P>) -> Result<(P, TrialSetup), TrialError>,
@@ -244,7 +244,7 @@ fn serve_runs<P: TrialPlant>(
 /// The simulated runs: the scenario randomized by the seed, the camera rig kept from run to run.
 fn sim_runs(
     model: &RobotModel,
-    hub: &Hub,
+    hub: &Arc<Hub>,
     scene: &Path,
     opts: &TrialOptions,
     speed: f64,

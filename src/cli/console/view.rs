@@ -1,9 +1,12 @@
 //! The console's live view, an [`Observer`] of the session: after every cycle it sends the
 //! pages the state (phase, prompt, hold, distance cues, IR, measured velocities, weights, tool
-//! twist) and, at most [`MAX_FRAME_HZ`] times a wall second, the camera frame as JPEG with
-//! CamShift's ellipse or SIFT's matches when the task computed them on that frame. And the
+//! twist) and, at most [`MAX_FRAME_HZ`] times a wall second, the camera frame as JPEG (encoded
+//! on a thread of its own) with CamShift's ellipse or SIFT's matches when the task computed
+//! them on that frame. And the
 //! [`Pacer`], which holds the simulator to the wall clock at `--speed`.
 
+use std::sync::mpsc::{sync_channel, SyncSender, TrySendError};
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use super::hub::Hub;
@@ -51,9 +54,40 @@ pub fn prompt_text(prompt: &Prompt) -> String {
     }
 }
 
+/// Encodes frames to JPEG and sends them, on a thread of its own (off the control loop): the
+/// live view hands it a frame and goes on; a frame that comes while the previous one is still
+/// being encoded is dropped.
+struct Encoder {
+    tx: SyncSender<(FrameHeader, CameraFrame)>,
+}
+
+impl Encoder {
+    fn start(hub: Arc<Hub>) -> Encoder {
+        let (tx, rx) = sync_channel::<(FrameHeader, CameraFrame)>(1);
+        std::thread::spawn(move || {
+            for (header, frame) in rx {
+                match jpeg(&frame) {
+                    Ok(bytes) => hub.send_frame(&header, bytes),
+                    Err(e) => tracing::warn!(error = %e, "console: a frame did not encode"),
+                }
+            }
+        });
+        Encoder { tx }
+    }
+
+    /// Whether the frame was taken (not dropped).
+    fn send(&self, header: FrameHeader, frame: &CameraFrame) -> bool {
+        match self.tx.try_send((header, frame.clone())) {
+            Ok(()) => true,
+            Err(TrySendError::Full(_) | TrySendError::Disconnected(_)) => false,
+        }
+    }
+}
+
 /// The live view of one run.
 pub struct LiveView<'h> {
     hub: &'h Hub,
+    encoder: Encoder,
     model: RobotModel,
     ir_models: Vec<IrSensorModel>,
     gripper_ir: Option<usize>,
@@ -68,9 +102,10 @@ pub struct LiveView<'h> {
 
 impl<'h> LiveView<'h> {
     /// The live view of `model`'s robot on the pages of `hub`.
-    pub fn new(hub: &'h Hub, model: &RobotModel) -> LiveView<'h> {
+    pub fn new(hub: &'h Arc<Hub>, model: &RobotModel) -> LiveView<'h> {
         LiveView {
             hub,
+            encoder: Encoder::start(hub.clone()),
             model: model.clone(),
             ir_models: model
                 .sensors
@@ -108,20 +143,16 @@ impl<'h> LiveView<'h> {
         if !due && matches.is_none() {
             return;
         }
-        match jpeg(frame) {
-            Ok(bytes) => {
-                let header = FrameHeader {
-                    kind: "frame",
-                    t_s: frame.t_s,
-                    width_px: frame.width_px,
-                    height_px: frame.height_px,
-                    ellipse,
-                    matches,
-                };
-                self.hub.send_frame(&header, bytes);
-                self.sent = Some((now, frame.t_s));
-            }
-            Err(e) => tracing::warn!(error = %e, "console: a frame did not encode"),
+        let header = FrameHeader {
+            kind: "frame",
+            t_s: frame.t_s,
+            width_px: frame.width_px,
+            height_px: frame.height_px,
+            ellipse,
+            matches,
+        };
+        if self.encoder.send(header, frame) {
+            self.sent = Some((now, frame.t_s));
         }
     }
 
