@@ -263,7 +263,7 @@ pub struct TaskMachine {
     sift: SiftCadence,
     /// The latest SIFT frame's capture time (s, backend clock) and its matched pairs (goal
     /// image px, frame px), for a live view (`view.rs`).
-    sift_matches: Option<(f64, Vec<([f64; 2], [f64; 2])>)>,
+    sift_matches: Option<(f64, Vec<crate::vision::MatchedPair>)>,
     ibvs_error: Option<f64>,
     /// The goal view's yaw from the latest SIFT frames' homographies (rad), newest last.
     view_yaws: VecDeque<f64>,

@@ -28,6 +28,9 @@ pub const RANSAC_REPROJ_THRESHOLD_PX: f64 = 3.0;
 /// Fewest matches accepted (a homography needs 4; IBVS needs at least 3, eq. 4.7).
 pub const MIN_MATCHES: usize = 4;
 
+/// A matched point pair `(goal image px, frame px)`, each in its own image's pixels.
+pub type MatchedPair = ([f64; 2], [f64; 2]);
+
 /// The matches of a goal image in one frame.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct GoalMatch {

@@ -25,7 +25,7 @@ pub use disparity::{
 pub use goal_db::{GoalDatabase, GoalImage};
 pub use ibvs::{camera_twist_to_tool, IbvsController, IbvsLimits, IbvsOutput};
 pub use image::PixelRect;
-pub use matcher::{match_goal, GoalMatch};
+pub use matcher::{match_goal, GoalMatch, MatchedPair};
 
 /// Errors of the vision layer. All are recoverable: the caller halts the robot and re-prompts
 /// or retries on the next frame.

@@ -16,16 +16,17 @@ pub const JOG_MAX_CHAIR_M_S: f64 = 0.5;
 /// Largest chair turn rate a jog may ask for (rad/s): the `Limiter`'s chair limit.
 pub const JOG_MAX_CHAIR_RAD_S: f64 = 0.6;
 
-/// A message from the page.
+/// A message from the page. (Variants without fields are written `V {}` so that a message
+/// with fields they do not have is refused too.)
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
 pub enum ClientMessage {
     /// The page is alive (every 0.1 s): the dead-man.
-    Heartbeat,
+    Heartbeat {},
     /// Ask for control of the robot.
-    TakeControl,
+    TakeControl {},
     /// Give control up (the robot stops until the next holder releases it).
-    LetGo,
+    LetGo {},
     /// The goal is at this pixel of the latest frame.
     Click {
         /// Column (px, frame pixels).
@@ -34,9 +35,9 @@ pub enum ClientMessage {
         v_px: f64,
     },
     /// Halt the robot and hold it at rest (latched).
-    Stop,
+    Stop {},
     /// Release the latched STOP.
-    Release,
+    Release {},
     /// Teleoperate while the pad is held (repeated every 0.1 s).
     Jog {
         /// Tool twist `[vx, vy, vz, wx, wy, wz]` in the arm-base frame (m/s, rad/s).
@@ -47,9 +48,9 @@ pub enum ClientMessage {
         chair_omega_rad_s: f64,
     },
     /// The jog pad was let go.
-    JogEnd,
+    JogEnd {},
     /// Start the task again (a new run of the scene).
-    Restart,
+    Restart {},
 }
 
 /// Parses one text message from the page; the error says what is wrong with it.
@@ -238,7 +239,7 @@ mod tests {
 
     #[test]
     fn messages_parse_and_unknown_ones_are_refused() {
-        assert_eq!(parse(r#"{"type":"stop"}"#), Ok(ClientMessage::Stop));
+        assert_eq!(parse(r#"{"type":"stop"}"#), Ok(ClientMessage::Stop {}));
         assert_eq!(
             parse(r#"{"type":"click","u_px":10.5,"v_px":20}"#),
             Ok(ClientMessage::Click {

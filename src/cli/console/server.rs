@@ -159,26 +159,26 @@ fn handle(hub: &Hub, id: ClientId, text: &str) -> Option<ServerMessage> {
         Err(reason) => return Some(ServerMessage::Refused { reason }),
     };
     let done = match msg {
-        ClientMessage::Heartbeat => Ok(()),
-        ClientMessage::TakeControl => c.take(id, now),
-        ClientMessage::LetGo => {
+        ClientMessage::Heartbeat {} => Ok(()),
+        ClientMessage::TakeControl {} => c.take(id, now),
+        ClientMessage::LetGo {} => {
             c.let_go(id);
             Ok(())
         }
         ClientMessage::Click { u_px, v_px } => c.click(id, u_px, v_px),
-        ClientMessage::Stop => {
+        ClientMessage::Stop {} => {
             c.stop(id);
             Ok(())
         }
-        ClientMessage::Release => c.release(id),
+        ClientMessage::Release {} => c.release(id),
         ClientMessage::Jog {
             tool_twist,
             chair_v_m_s,
             chair_omega_rad_s,
         } => checked_jog(tool_twist, chair_v_m_s, chair_omega_rad_s)
             .and_then(|jog| c.jog(id, jog, now)),
-        ClientMessage::JogEnd => c.jog_end(id),
-        ClientMessage::Restart => c.ask_restart(id),
+        ClientMessage::JogEnd {} => c.jog_end(id),
+        ClientMessage::Restart {} => c.ask_restart(id),
     };
     done.err().map(|reason| ServerMessage::Refused { reason })
 }

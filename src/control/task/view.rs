@@ -3,7 +3,7 @@
 //! what the controller does.
 
 use super::TaskMachine;
-use crate::vision::Track;
+use crate::vision::{MatchedPair, Track};
 
 impl TaskMachine {
     /// The CamShift track of the latest tracked frame and that frame's capture time (s,
@@ -15,7 +15,7 @@ impl TaskMachine {
 
     /// The matched pairs `(goal image px, frame px)` of the latest grasp-phase SIFT frame and
     /// its capture time (s, backend clock); empty pairs when it matched too few.
-    pub fn latest_matches(&self) -> Option<(f64, &[([f64; 2], [f64; 2])])> {
+    pub fn latest_matches(&self) -> Option<(f64, &[MatchedPair])> {
         self.sift_matches
             .as_ref()
             .map(|(t, pairs)| (*t, pairs.as_slice()))
