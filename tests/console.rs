@@ -669,6 +669,65 @@ async fn a_person_runs_the_task_from_the_browser_and_stop_holds_the_robot() {
         drift(&at_rest, &still) < REST_RAD,
         "a refused command moved the robot: {at_rest:?} -> {still:?}"
     );
+
+    // The jog pad, held for 0.6 s (wall): the chair drives forward through the session's jog
+    // (`jog_command`), and stops when it is let go.
+    let before_jog = watcher.states().len();
+    let forward = c
+        .find(Locator::Css("#jog button[data-jog*='chair_v_m_s\":0.2']"))
+        .await
+        .unwrap();
+    let hold = MouseActions::new("mouse".into())
+        .then(PointerAction::MoveToElement {
+            element: forward,
+            duration: None,
+            x: 0.0,
+            y: 0.0,
+        })
+        .then(PointerAction::Down {
+            button: MOUSE_BUTTON_LEFT,
+        })
+        .then(PointerAction::Pause {
+            duration: Duration::from_millis(600),
+        })
+        .then(PointerAction::Up {
+            button: MOUSE_BUTTON_LEFT,
+        });
+    c.perform_actions(hold).await.unwrap();
+    let jogged = watcher
+        .wait_state(
+            before_jog,
+            "the chair jogged",
+            Duration::from_secs(10),
+            |s| s["step"] == "jogged" && f(&s["chair_v_m_s"]) > 0.05,
+        )
+        .await;
+    assert_eq!(
+        f(&jogged["command"]["chair_v_m_s"]),
+        0.2,
+        "{}",
+        jogged["command"]
+    );
+    let jog_t = f(&jogged["t_s"]);
+    watcher
+        .wait_state(
+            before_jog,
+            "the chair at rest after the jog",
+            Duration::from_secs(10),
+            |s| f(&s["t_s"]) > jog_t && s["step"] == "waited" && motion(s) < REST_RATE,
+        )
+        .await;
+    // Start again (the chair has moved: the goal's pixel from ground truth is that of the start).
+    let before_restart = watcher.states().len();
+    c.execute("wmra.send({type: 'restart'});", vec![])
+        .await
+        .unwrap();
+    watcher
+        .wait_state(before_restart, "a new run", Duration::from_secs(60), |s| {
+            f(&s["t_s"]) < jog_t && s["phase"] == "await_selection"
+        })
+        .await;
+    wait_js(&c, "wmra.outcome === null", Duration::from_secs(10)).await;
     screenshot(&c, "console-selection").await;
 
     // Clicking the goal's pixel (from ground truth) starts the approach; the ellipse is drawn.
@@ -677,9 +736,12 @@ async fn a_person_runs_the_task_from_the_browser_and_stop_holds_the_robot() {
     let e = js(&c, "wmra.lastEllipse").await;
     assert!(f(&e["size_px"][0]) > 2.0, "ellipse {e}");
     let moving = watcher
-        .wait_state(0, "the chair under way", Duration::from_secs(30), |s| {
-            s["phase"] == "approach" && f(&s["chair_v_m_s"]) > 0.15
-        })
+        .wait_state(
+            before_restart,
+            "the chair under way",
+            Duration::from_secs(30),
+            |s| s["phase"] == "approach" && f(&s["chair_v_m_s"]) > 0.15,
+        )
         .await;
     eprintln!("approach under way: {}", brief(&moving));
     screenshot(&c, "console-approach").await;
@@ -708,9 +770,12 @@ async fn a_person_runs_the_task_from_the_browser_and_stop_holds_the_robot() {
         .unwrap();
     assert!(first["stop"].as_str().unwrap().contains("STOP"), "{first}");
     watcher
-        .wait_state(0, "2 s after the STOP", Duration::from_secs(30), |s| {
-            f(&s["t_s"]) > t_stop + 2.0
-        })
+        .wait_state(
+            before_stop,
+            "2 s after the STOP",
+            Duration::from_secs(30),
+            |s| f(&s["t_s"]) > t_stop + 2.0,
+        )
         .await;
     assert_stopped(
         &watcher.states()[before_stop.saturating_sub(5)..],
@@ -727,7 +792,7 @@ async fn a_person_runs_the_task_from_the_browser_and_stop_holds_the_robot() {
         .unwrap();
     let resumed = watcher
         .wait_state(
-            0,
+            before_stop,
             "motion after the release",
             Duration::from_secs(20),
             |s| f(&s["t_s"]) > t_stop + 0.2 && s["step"] != "held" && motion(s) > 0.02,
@@ -780,9 +845,9 @@ async fn a_person_runs_the_task_from_the_browser_and_stop_holds_the_robot() {
     watcher
         .wait_state(
             runs_before,
-            "motion in the second approach",
+            "the chair under way again",
             Duration::from_secs(30),
-            |s| s["phase"] == "approach" && motion(s) > 0.02,
+            |s| s["phase"] == "approach" && f(&s["chair_v_m_s"]) > 0.15,
         )
         .await;
     let before_close = watcher.states().len();
@@ -986,4 +1051,33 @@ fn a_non_loopback_bind_needs_the_token() {
     let (_console, url) = console(&["--scene", scene.to_str().unwrap(), "--bind", "0.0.0.0:0"]);
     let token = url.split("?token=").nth(1).unwrap_or_default();
     assert!(token.len() >= 16, "no token printed: {url}");
+}
+
+/// Bad flags end `wmra console` with status 1 and a message naming the flag and the value,
+/// before anything is served or moved.
+#[test]
+fn bad_console_flags_are_named() {
+    let _one = ONE_AT_A_TIME.blocking_lock();
+    let hw = Path::new(env!("CARGO_MANIFEST_DIR")).join("urdf/hw.toml");
+    let cases: [(&[&str], &str); 5] = [
+        (&["--speed", "0"], "--speed"),
+        (&["--speed", "nan"], "--speed"),
+        (&["--token", ""], "--token"),
+        (&["--backend", "hw"], "--config"),
+        (
+            &["--backend", "hw", "--config", hw.to_str().unwrap()],
+            "[emulator]",
+        ),
+    ];
+    for (args, named) in cases {
+        let out = Command::new(env!("CARGO_BIN_EXE_wmra"))
+            .arg("console")
+            .args(args)
+            .args(["--bind", "127.0.0.1:0"])
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{args:?}: {err}");
+        assert!(err.contains(named), "{args:?}: {err}");
+    }
 }
