@@ -53,6 +53,7 @@ fn report(i: u64) -> TrialReport {
         duration_s: t + 1.0,
         task_time_s: (!failed).then_some(t),
         selections: 1,
+        fingerprint: None,
     }
 }
 

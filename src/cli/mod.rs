@@ -2,6 +2,7 @@
 
 mod check;
 mod console_operator;
+mod diff_runs;
 mod hw;
 mod kinematics;
 mod list;
@@ -37,6 +38,9 @@ pub enum CliError {
     /// A replay's commands differ from the recorded ones.
     #[error("{0}")]
     Replay(String),
+    /// Two runs' fingerprints differ (where, in words).
+    #[error("{0}")]
+    Diverged(String),
     /// A command-line value was malformed.
     #[error("{flag}: {problem}")]
     Usage {
@@ -195,6 +199,13 @@ pub enum Command {
         #[command(flatten)]
         args: replay::ReplayArgs,
     },
+    /// Compare two trials' fingerprints (their output folders or report.json files) and name
+    /// the first tick and stream at which they differ; exit 1 when they differ.
+    DiffRuns {
+        /// The runs.
+        #[command(flatten)]
+        args: diff_runs::DiffRunsArgs,
+    },
     /// Run a batch of trials in parallel (or one shard of it) and summarize them beside the
     /// thesis's results; `wmra trials merge` summarizes a batch run as shards.
     #[command(args_conflicts_with_subcommands = true)]
@@ -224,6 +235,7 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
         } => merge::run(&command),
         Command::Trials { model, args, .. } => trial::run_batch_cli(&model, model.load()?, &args),
         Command::Replay { model, args } => replay::run(&model, &args),
+        Command::DiffRuns { args } => diff_runs::run(&args),
         Command::Render { model, args } => render::render(model.load()?, &args),
         Command::Enroll { model, args } => render::enroll(model.load()?, &args),
         Command::Hw { model, command } => hw::check(model.load()?, &command),

@@ -12,6 +12,7 @@ use crate::model::RobotModel;
 use crate::record::{RecordStats, RunFile, RunKind};
 use crate::trial::batch::{run_batch_trials, run_scenes_recorded, BatchSpec, RecordBatch};
 use crate::trial::classes::SceneClasses;
+use crate::trial::fingerprints::{write_ticks, TICKS_FILE};
 use crate::trial::hil::run_hil_trial_recorded;
 use crate::trial::manifest::{
     sha256_file, trial_dir_name, BatchIdentity, BatchSource, Build, Inputs, ShardManifest,
@@ -57,6 +58,13 @@ pub struct TrialArgs {
     /// Do not record the trial to `<out>/run.mcap` (see `wmra replay`).
     #[arg(long)]
     pub no_record: bool,
+    /// Also write the fingerprint's running hashes every N ticks to `<out>/fingerprint.jsonl`,
+    /// for `wmra diff-runs` to name the tick at which two runs part (docs/determinism.md).
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..))]
+    pub fingerprint_every: Option<u64>,
+    /// End the trial (failed: timeout) after this much simulated time (s).
+    #[arg(long, value_name = "S", default_value_t = 300.0)]
+    pub max_time: f64,
 }
 
 /// The standard trial options with the thesis's camera, the chosen distance estimate and,
@@ -127,6 +135,17 @@ pub fn recording_line(recording: &Option<Result<RecordStats, String>>) -> Option
 /// Runs the trial and prints its outcome.
 pub fn run(model: RobotModel, model_args: &ModelArgs, args: &TrialArgs) -> Result<(), CliError> {
     let record_path = args.out.join("run.mcap");
+    if !(args.max_time.is_finite() && args.max_time > 0.0) {
+        return Err(CliError::Usage {
+            flag: "--max-time".into(),
+            problem: format!("{} is not a positive number of seconds", args.max_time),
+        });
+    }
+    let limits = |mut opts: TrialOptions| {
+        opts.max_time_s = args.max_time;
+        opts.fingerprint_every = args.fingerprint_every;
+        opts
+    };
     let outcome = if args.backend == "hw" {
         let path = args.config.as_ref().ok_or_else(|| CliError::Usage {
             flag: "--config".into(),
@@ -143,7 +162,8 @@ pub fn run(model: RobotModel, model_args: &ModelArgs, args: &TrialArgs) -> Resul
             &args.distance,
             args.stereo,
             &args.method,
-        )?;
+        )
+        .map(limits)?;
         let mut info = model_args.run_info(RunKind::Hil)?;
         info.hw_config = Some(RunFile::read(path).map_err(|e| CliError::Usage {
             flag: "--config".into(),
@@ -169,7 +189,8 @@ pub fn run(model: RobotModel, model_args: &ModelArgs, args: &TrialArgs) -> Resul
             &args.distance,
             args.stereo,
             &args.method,
-        )?;
+        )
+        .map(limits)?;
         let mut info = model_args.run_info(RunKind::Sim)?;
         info.scene = Some(args.scene.clone());
         let record = (!args.no_record).then_some(RecordTo {
@@ -183,6 +204,10 @@ pub fn run(model: RobotModel, model_args: &ModelArgs, args: &TrialArgs) -> Resul
             }
         })?
     };
+    let out_error = |e: std::io::Error| CliError::Usage {
+        flag: "--out".into(),
+        problem: format!("{}: {e}", args.out.display()),
+    };
     let plot_errors = write_trial(
         &args.out,
         &outcome.report,
@@ -191,10 +216,10 @@ pub fn run(model: RobotModel, model_args: &ModelArgs, args: &TrialArgs) -> Resul
         &outcome.trajectory,
         &outcome.frames,
     )
-    .map_err(|e| CliError::Usage {
-        flag: "--out".into(),
-        problem: format!("{}: {e}", args.out.display()),
-    })?;
+    .map_err(out_error)?;
+    if args.fingerprint_every.is_some() {
+        write_ticks(&args.out, &outcome.fingerprint_ticks).map_err(out_error)?;
+    }
     warn_plots(&plot_errors);
     let r = &outcome.report;
     println!(
@@ -214,6 +239,13 @@ pub fn run(model: RobotModel, model_args: &ModelArgs, args: &TrialArgs) -> Resul
         println!("  {:>7.2} s  {}", p.t_s, p.phase);
     }
     println!("report: {}", args.out.join("report.json").display());
+    if args.fingerprint_every.is_some() {
+        println!(
+            "fingerprint ticks: {} ({} rows)",
+            args.out.join(TICKS_FILE).display(),
+            outcome.fingerprint_ticks.len()
+        );
+    }
     if let Some(line) = recording_line(&outcome.recording) {
         println!("{line}");
     }

@@ -8,10 +8,16 @@
 //! `/odometry`, `/tf`, `/controller`, `/log`). The file's metadata and attachments hold the
 //! run's scene, seed, revision and robot model files, and the controller's setup.
 //!
+//! The [`Fingerprinter`] is another observer: it hashes each stream the controller read and
+//! wrote, per phase, so that two runs can be compared by their reports alone
+//! ([`first_divergence`]).
+//!
 //! [`replay`] feeds a [`Recording`]'s observations and answers to a new session of the same
 //! controller and compares its commands with the recorded ones, bit for bit.
 
+mod divergence;
 mod error;
+pub mod fingerprint;
 pub mod images;
 pub mod messages;
 pub mod meta;
@@ -20,7 +26,9 @@ mod recorder;
 mod replay;
 pub mod tf;
 
+pub use divergence::{first_divergence, Divergence, RunPrint};
 pub use error::RecordError;
+pub use fingerprint::{Fingerprint, Fingerprinter, Stream, TickHashes};
 pub use meta::{
     ControllerSetup, RunFile, RunInfo, RunKind, ATTACH_GOAL, ATTACH_HW, ATTACH_SENSORS, ATTACH_URDF,
 };

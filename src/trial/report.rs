@@ -8,6 +8,7 @@ use serde::{Deserialize, Serialize};
 
 use super::plots::{plot_velocities, plot_weights, PlotError};
 use crate::backend::CameraFrame;
+use crate::record::Fingerprint;
 pub use crate::control::log::{VelocityRow, WeightsRow};
 
 /// Why a trial failed.
@@ -16,7 +17,7 @@ pub use crate::control::log::{VelocityRow, WeightsRow};
 pub enum FailureCause {
     /// The track was lost more often than the operator re-selects.
     TargetLost,
-    /// 300 s of simulated time passed.
+    /// The trial's time limit passed (300 s of simulated time unless `--max-time` says less).
     Timeout,
     /// The object left the gripper.
     Dropped,
@@ -65,6 +66,10 @@ pub struct TrialReport {
     pub task_time_s: Option<f64>,
     /// How many times the operator selected the goal.
     pub selections: u32,
+    /// The hashes of what the controller read and commanded, per phase, to compare runs with
+    /// (`wmra diff-runs`, docs/determinism.md); absent in reports written before it existed.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fingerprint: Option<Fingerprint>,
 }
 
 /// One row of `trajectory.csv`: where the robot really was (ground truth from the simulated

@@ -25,7 +25,9 @@ use crate::control::operator::Operator;
 use crate::control::session::{End, Observer, Plant, Session};
 use crate::control::task::{HaltReason, Phase, TaskConfig, TaskMachine};
 use crate::model::RobotModel;
-use crate::record::{ControllerSetup, RecordError, RecordStats, Recorder, RunInfo};
+use crate::record::{
+    ControllerSetup, Fingerprinter, RecordError, RecordStats, Recorder, RunInfo, TickHashes,
+};
 use crate::vision::GoalImage;
 
 /// Options of one trial.
@@ -46,6 +48,9 @@ pub struct TrialOptions {
     pub max_selections: u32,
     /// The controller's method.
     pub method: Method,
+    /// Keep the fingerprint's running hashes every this many ticks (`fingerprint.jsonl`, for
+    /// finding the tick at which two runs part), when given.
+    pub fingerprint_every: Option<u64>,
 }
 
 impl TrialOptions {
@@ -59,6 +64,7 @@ impl TrialOptions {
             max_time_s: 300.0,
             max_selections: 4,
             method: Method::Generalized,
+            fingerprint_every: None,
         }
     }
 }
@@ -78,6 +84,9 @@ pub struct TrialOutcome {
     pub frames: Vec<(String, CameraFrame)>,
     /// The run's recording, when one was asked for: what it holds, or why it did not finish.
     pub recording: Option<Result<RecordStats, String>>,
+    /// The fingerprint's running hashes every `fingerprint_every` ticks (`fingerprint.jsonl`);
+    /// empty without it.
+    pub fingerprint_ticks: Vec<TickHashes>,
 }
 
 /// Why a trial could not even be run.
@@ -389,6 +398,7 @@ fn drive_inner<P: TrialPlant>(
     let mut frames = PhaseFrames::new(frames);
     let mut trajectory = Trajectory::new(model, &goal.id);
     let mut judge = GroundTruthJudge::new(&goal.id, opts.max_time_s);
+    let mut fingerprinter = Fingerprinter::new(opts.fingerprint_every);
     let mut session = Session::new(model, task, period_s);
     let end = {
         // With a recording, every answer of the operator is recorded too.
@@ -400,7 +410,8 @@ fn drive_inner<P: TrialPlant>(
             }
             None => &mut operator,
         };
-        let mut observers: Vec<&mut dyn Observer<P>> = vec![&mut frames];
+        // The fingerprint first: it sees the cycle before anything else could.
+        let mut observers: Vec<&mut dyn Observer<P>> = vec![&mut fingerprinter, &mut frames];
         for o in extra.iter_mut() {
             observers.push(&mut **o);
         }
@@ -431,6 +442,7 @@ fn drive_inner<P: TrialPlant>(
         End::Judged(verdict) => verdict.failure(),
     };
     let frames = frames.finish(plant);
+    let (fingerprint, fingerprint_ticks) = fingerprinter.finish();
     let failure = failure.or_else(|| {
         judge_delivery(
             model,
@@ -462,6 +474,7 @@ fn drive_inner<P: TrialPlant>(
         duration_s: t,
         task_time_s: judge.task_time_s(),
         selections: operator.selections,
+        fingerprint: Some(fingerprint),
     };
     let recording = recorder.map(|r| {
         let outcome = match &report.cause {
@@ -477,5 +490,6 @@ fn drive_inner<P: TrialPlant>(
         trajectory: trajectory.rows,
         frames,
         recording,
+        fingerprint_ticks,
     }
 }

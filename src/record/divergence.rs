@@ -1,0 +1,283 @@
+//! Where two runs' fingerprints part: the first phase, tick and stream whose hashes differ
+//! (`wmra diff-runs`).
+
+use std::fmt;
+
+use super::fingerprint::{Fingerprint, Stream, TickHashes};
+
+/// One run's fingerprint, and its tick rows when it has them.
+#[derive(Debug, Clone, Copy)]
+pub struct RunPrint<'a> {
+    /// The per-phase fingerprint.
+    pub fingerprint: &'a Fingerprint,
+    /// The rows of `fingerprint.jsonl` (empty when it was not written).
+    pub rows: &'a [TickHashes],
+}
+
+/// Where two runs first differ.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Divergence {
+    /// The phase in which they part, as run A has it, and its index among A's phases.
+    pub phase: (usize, String),
+    /// The first tick that can differ: every tick before it hashed the same in both runs.
+    pub from_tick: u64,
+    /// The first tick at which a difference is known, when the tick rows show it (equal to
+    /// `from_tick` when the rows pin it to one tick).
+    pub at_tick: Option<u64>,
+    /// The observation time of `at_tick`, else of `from_tick` where known (s, run A's clock).
+    pub t_s: Option<f64>,
+    /// The differing streams where the difference is seen, in tick order: the first is the
+    /// one that parted first when the difference is pinned to one tick.
+    pub streams: Vec<Stream>,
+    /// Something other than a stream's hash: the runs' phases, lengths or hashing differ.
+    pub note: Option<String>,
+}
+
+impl Divergence {
+    /// The stream named as the first to differ, if any.
+    pub fn stream(&self) -> Option<Stream> {
+        self.streams.first().copied()
+    }
+}
+
+impl fmt::Display for Divergence {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let names: Vec<&str> = self.streams.iter().map(|s| s.name()).collect();
+        let at = match self.at_tick {
+            Some(t) if t == self.from_tick => format!("at tick {t}"),
+            Some(t) => format!("between tick {} and tick {t}", self.from_tick),
+            None => format!("from tick {} on", self.from_tick),
+        };
+        let time = self.t_s.map_or(String::new(), |t| format!(" (t = {t:.3} s)"));
+        let (i, phase) = &self.phase;
+        write!(f, "first difference {at}{time}, in phase {i} ({phase})")?;
+        if let Some((first, rest)) = names.split_first() {
+            write!(f, ": stream {first}")?;
+            if !rest.is_empty() {
+                write!(f, " (also differing there: {})", rest.join(", "))?;
+            }
+        }
+        if let Some(note) = &self.note {
+            write!(f, "; {note}")?;
+        }
+        Ok(())
+    }
+}
+
+/// The first difference between runs `a` and `b`, `None` when their fingerprints are
+/// identical. The phases name the first phase that differs; the tick rows, where both runs
+/// have them, narrow it down to the first differing row.
+pub fn first_divergence(a: RunPrint<'_>, b: RunPrint<'_>) -> Option<Divergence> {
+    let (fa, fb) = (a.fingerprint, b.fingerprint);
+    if fa.hash != fb.hash {
+        return Some(Divergence {
+            phase: (0, String::new()),
+            from_tick: 0,
+            at_tick: None,
+            t_s: None,
+            streams: Vec::new(),
+            note: Some(format!(
+                "the runs were hashed differently ({} and {}): they cannot be compared",
+                fa.hash, fb.hash
+            )),
+        });
+    }
+    let n = fa.phases.len().max(fb.phases.len());
+    let i = (0..n).find(|&i| fa.phases.get(i) != fb.phases.get(i))?;
+    let (pa, pb) = (fa.phases.get(i), fb.phases.get(i));
+    let from_tick = pa.or(pb).map_or(0, |p| p.first_tick);
+    let mut d = Divergence {
+        phase: (i, pa.or(pb).map_or(String::new(), |p| p.phase.clone())),
+        from_tick,
+        at_tick: None,
+        t_s: pa.or(pb).map(|p| p.first_t_s),
+        streams: Vec::new(),
+        note: None,
+    };
+    match (pa, pb) {
+        (Some(pa), Some(pb)) => {
+            d.streams = pa.hashes.differing(&pb.hashes);
+            if pa.phase != pb.phase {
+                d.note = Some(format!("run A is in {}, run B in {}", pa.phase, pb.phase));
+            } else if pa.ticks != pb.ticks {
+                d.note = Some(format!(
+                    "the phase lasts {} ticks in run A, {} in run B",
+                    pa.ticks, pb.ticks
+                ));
+            }
+        }
+        (Some(_), None) => d.note = Some(format!("run B ends before this phase ({i})")),
+        (None, Some(_)) => d.note = Some(format!("run A ends before this phase ({i})")),
+        (None, None) => {}
+    }
+    narrow(&mut d, a.rows, b.rows);
+    Some(d)
+}
+
+/// Narrows `d` with the tick rows the runs have in common: the first common tick at or after
+/// `d.from_tick` whose hashes differ, and the last common tick before it whose hashes agree.
+fn narrow(d: &mut Divergence, a: &[TickHashes], b: &[TickHashes]) {
+    let mut last_equal: Option<u64> = d.from_tick.checked_sub(1);
+    let mut j = 0;
+    for ra in a {
+        while j < b.len() && b[j].tick < ra.tick {
+            j += 1;
+        }
+        let Some(rb) = b.get(j).filter(|rb| rb.tick == ra.tick) else {
+            continue;
+        };
+        let differing = ra.hashes.differing(&rb.hashes);
+        if differing.is_empty() {
+            last_equal = last_equal.max(Some(ra.tick));
+            continue;
+        }
+        let after_equal = last_equal.map_or(0, |t| t + 1);
+        d.from_tick = d.from_tick.max(after_equal).min(ra.tick);
+        d.at_tick = Some(ra.tick);
+        d.t_s = Some(ra.t_s);
+        d.streams = differing;
+        return;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::record::fingerprint::{PhaseFingerprint, StreamHashes, FINGERPRINT_HASH};
+
+    fn hashes(tag: &str) -> StreamHashes {
+        let h = |s: &str| format!("{s}-{tag}");
+        StreamHashes {
+            time: h("t"),
+            joints: h("j"),
+            wheels: h("w"),
+            ir: h("i"),
+            camera: h("c"),
+            stereo: h("s"),
+            operator: h("o"),
+            commands: h("m"),
+        }
+    }
+
+    fn print(phases: &[(&str, u64, u64)]) -> Fingerprint {
+        Fingerprint {
+            hash: FINGERPRINT_HASH.into(),
+            ticks: phases.iter().map(|p| p.2).sum(),
+            phases: phases
+                .iter()
+                .map(|&(phase, first_tick, ticks)| PhaseFingerprint {
+                    phase: phase.into(),
+                    first_tick,
+                    first_t_s: first_tick as f64 * 0.05,
+                    ticks,
+                    hashes: hashes(phase),
+                })
+                .collect(),
+        }
+    }
+
+    fn row(tick: u64, tag: &str) -> TickHashes {
+        TickHashes {
+            tick,
+            t_s: tick as f64 * 0.05,
+            phase: "approach".into(),
+            hashes: hashes(tag),
+        }
+    }
+
+    #[test]
+    fn identical_prints_do_not_differ() {
+        let f = print(&[("await_selection", 0, 3), ("approach", 3, 100)]);
+        let run = RunPrint {
+            fingerprint: &f,
+            rows: &[],
+        };
+        assert_eq!(first_divergence(run, run), None);
+    }
+
+    #[test]
+    fn the_first_differing_phase_and_stream_are_named() {
+        let a = print(&[("await_selection", 0, 3), ("approach", 3, 100)]);
+        let mut b = a.clone();
+        b.phases[1].hashes.ir = "other".into();
+        b.phases[1].hashes.commands = "other".into();
+        let none = RunPrint {
+            fingerprint: &a,
+            rows: &[],
+        };
+        let d = first_divergence(
+            none,
+            RunPrint {
+                fingerprint: &b,
+                rows: &[],
+            },
+        )
+        .unwrap();
+        assert_eq!(d.phase, (1, "approach".to_string()));
+        assert_eq!((d.from_tick, d.at_tick), (3, None));
+        assert_eq!(d.streams, vec![Stream::Ir, Stream::Commands]);
+        assert_eq!(d.stream(), Some(Stream::Ir));
+    }
+
+    #[test]
+    fn tick_rows_pin_the_tick() {
+        let a = print(&[("await_selection", 0, 3), ("approach", 3, 100)]);
+        let mut b = a.clone();
+        b.phases[1].hashes.camera = "other".into();
+        // Rows every tick: equal up to tick 41, the camera from tick 42 on.
+        let rows_a: Vec<_> = (0..103).map(|t| row(t, "same")).collect();
+        let mut rows_b = rows_a.clone();
+        for r in rows_b.iter_mut().skip(42) {
+            r.hashes.camera = format!("c-{}", r.tick);
+        }
+        let d = first_divergence(
+            RunPrint {
+                fingerprint: &a,
+                rows: &rows_a,
+            },
+            RunPrint {
+                fingerprint: &b,
+                rows: &rows_b,
+            },
+        )
+        .unwrap();
+        assert_eq!((d.from_tick, d.at_tick), (42, Some(42)));
+        assert_eq!(d.streams, vec![Stream::Camera]);
+        assert!(d.to_string().contains("at tick 42"), "{d}");
+        // Rows every 10 ticks: between 41 and 50.
+        let every = |r: &Vec<TickHashes>| r.iter().step_by(10).cloned().collect::<Vec<_>>();
+        let (ea, eb) = (every(&rows_a), every(&rows_b));
+        let d = first_divergence(
+            RunPrint {
+                fingerprint: &a,
+                rows: &ea,
+            },
+            RunPrint {
+                fingerprint: &b,
+                rows: &eb,
+            },
+        )
+        .unwrap();
+        assert_eq!((d.from_tick, d.at_tick), (41, Some(50)));
+        assert!(d.to_string().contains("between tick 41 and tick 50"), "{d}");
+    }
+
+    #[test]
+    fn a_shorter_run_is_named() {
+        let a = print(&[("await_selection", 0, 3), ("approach", 3, 100)]);
+        let b = print(&[("await_selection", 0, 3)]);
+        let d = first_divergence(
+            RunPrint {
+                fingerprint: &a,
+                rows: &[],
+            },
+            RunPrint {
+                fingerprint: &b,
+                rows: &[],
+            },
+        )
+        .unwrap();
+        assert_eq!(d.phase.0, 1);
+        assert!(d.note.unwrap().contains("run B ends"));
+    }
+}
