@@ -1,7 +1,8 @@
 // The simulated camera: pinhole projection in the optical frame (z forward, x right, y down),
-// ambient + Lambert + Blinn-Phong lighting from up to 4 point lights, and the optical-frame
-// depth z (m) written to a second target (fs_main) or not at all (fs_colour). All lighting is
-// computed in the optical frame.
+// ambient + Lambert + Blinn-Phong lighting from up to 4 point lights, encoded as sRGB here (the
+// colour target is plain RGBA8: see srgb_encode), and the optical-frame depth z (m) written to
+// a second target (fs_main) or not at all (fs_colour). All lighting is computed in the optical
+// frame.
 
 struct Frame {
     // Optical frame -> clip space (see src/backend/sim/render/camera.rs).
@@ -77,7 +78,20 @@ fn textured(in: VsOut) -> vec3<f32> {
     return draw.color.rgb * textureSample(albedo_tex, albedo_sampler, in.uv).rgb;
 }
 
-// The lit colour of a fragment of albedo `albedo`.
+// The sRGB encoding of a linear colour in [0, 1], for the plain 8-bit colour target. A CPU
+// renderer's own encoding into an sRGB target (lavapipe's) uses the CPU's reciprocal square
+// root estimate, whose last bits differ between CPU makers (and emulators), so the same scene
+// rendered to different bytes on different CPUs. This is the same rational approximation,
+// a x^0.375 + b x^0.5 + c (within 0.17/255 of 1.055 x^(1/2.4) - 0.055), from exact square
+// roots only: every CPU renders the same bytes (docs/determinism.md).
+fn srgb_encode(c: vec3<f32>) -> vec3<f32> {
+    let x05 = sqrt(c);
+    let x0375 = sqrt(sqrt(x05 * c));
+    let curve = (0.675 * 1.0622) * x0375 + (0.325 * 1.0622) * x05 - vec3<f32>(0.0620);
+    return select(curve, 12.92 * c, c <= vec3<f32>(0.0031308));
+}
+
+// The lit, sRGB-encoded colour of a fragment of albedo `albedo`.
 fn shade(in: VsOut, albedo: vec3<f32>) -> vec4<f32> {
     let n = normalize(in.n_cam);
     let v = normalize(-in.p_cam);
@@ -91,7 +105,7 @@ fn shade(in: VsOut, albedo: vec3<f32>) -> vec4<f32> {
         let specular = select(0.0, whole_pow(max(dot(n, h), 0.0), shininess), diffuse > 0.0);
         lit = lit + frame.light_color[i].rgb * (albedo * diffuse + vec3<f32>(draw.params.z * specular));
     }
-    return vec4<f32>(clamp(lit, vec3<f32>(0.0), vec3<f32>(1.0)), 1.0);
+    return vec4<f32>(srgb_encode(clamp(lit, vec3<f32>(0.0), vec3<f32>(1.0))), 1.0);
 }
 
 fn with_depth(in: VsOut, colour: vec4<f32>) -> FsOut {

@@ -7,8 +7,9 @@ use std::task::{Context, Poll, Waker};
 
 use super::RenderError;
 
-/// Colour target format: sRGB-encoded bytes, the shader writes linear colour.
-pub(super) const COLOR_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8UnormSrgb;
+/// Colour target format: sRGB-encoded bytes, which the shader encodes itself (a CPU renderer's
+/// encoding into an `Rgba8UnormSrgb` target depends on the CPU: shaders/camera.wgsl).
+pub(super) const COLOR_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8Unorm;
 /// Target holding the optical-frame depth z (m) written by the fragment shader.
 pub(super) const DEPTH_OUT_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::R32Float;
 /// The depth buffer of the depth test.
