@@ -86,6 +86,7 @@ fn write_batch(dir: &Path) {
         distance: "fused".into(),
         method: "generalized".into(),
         stereo: false,
+        deterministic: false,
         urdf_sha256: "1".repeat(64),
         sensors_sha256: "2".repeat(64),
     };

@@ -2,6 +2,7 @@
 
 mod check;
 mod console_operator;
+mod deterministic;
 mod diff_runs;
 mod hw;
 mod kinematics;
@@ -228,12 +229,22 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
         Command::Check { model } => check::run(&model.load()?),
         Command::Kinematics { model, query } => kinematics::run(&model.load()?, &query),
         Command::Sim { model, args } => sim::run(model.load()?, &args),
-        Command::Trial { model, args } => trial::run(model.load()?, &model, &args),
+        Command::Trial { model, args } => {
+            if args.deterministic {
+                deterministic::enter()?;
+            }
+            trial::run(model.load()?, &model, &args)
+        }
         Command::Trials {
             command: Some(command),
             ..
         } => merge::run(&command),
-        Command::Trials { model, args, .. } => trial::run_batch_cli(&model, model.load()?, &args),
+        Command::Trials { model, args, .. } => {
+            if args.deterministic {
+                deterministic::enter()?;
+            }
+            trial::run_batch_cli(&model, model.load()?, &args)
+        }
         Command::Replay { model, args } => replay::run(&model, &args),
         Command::DiffRuns { args } => diff_runs::run(&args),
         Command::Render { model, args } => render::render(model.load()?, &args),

@@ -65,6 +65,10 @@ pub struct TrialArgs {
     /// End the trial (failed: timeout) after this much simulated time (s).
     #[arg(long, value_name = "S", default_value_t = 300.0)]
     pub max_time: f64,
+    /// Run in the deterministic mode: the same trial on every x86-64 CPU with SSE4.1, at some
+    /// cost in speed (docs/determinism.md).
+    #[arg(long)]
+    pub deterministic: bool,
 }
 
 /// The standard trial options with the thesis's camera, the chosen distance estimate and,
@@ -294,6 +298,9 @@ pub struct TrialsArgs {
     /// Do not record each trial to `<out>/trial_NNN/run.mcap`.
     #[arg(long)]
     pub no_record: bool,
+    /// Run in the deterministic mode (see `wmra trial --deterministic`).
+    #[arg(long)]
+    pub deterministic: bool,
 }
 
 /// Prints one finished trial of a batch.
@@ -517,6 +524,7 @@ fn shard_manifest(
             distance: args.distance.clone(),
             method: args.method.clone(),
             stereo: args.stereo,
+            deterministic: args.deterministic,
             urdf_sha256: digest("--urdf", &urdf)?,
             sensors_sha256: digest("--sensors", &sensors)?,
         },

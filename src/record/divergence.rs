@@ -82,6 +82,35 @@ pub fn first_divergence(a: RunPrint<'_>, b: RunPrint<'_>) -> Option<Divergence> 
             )),
         });
     }
+    let mode = |deterministic: bool| if deterministic { "in" } else { "outside" };
+    let modes = (fa.deterministic != fb.deterministic).then(|| {
+        format!(
+            "run A ran {} the deterministic mode, run B {} it",
+            mode(fa.deterministic),
+            mode(fb.deterministic)
+        )
+    });
+    // A report written before goal images were hashed has none: nothing to compare.
+    let goals_differ = matches!(
+        (&fa.goal_image, &fb.goal_image),
+        (Some(ga), Some(gb)) if ga != gb
+    );
+    if goals_differ {
+        return Some(Divergence {
+            phase: (0, fa.phases.first().map_or(String::new(), |p| p.phase.clone())),
+            from_tick: 0,
+            at_tick: None,
+            t_s: None,
+            streams: Vec::new(),
+            note: Some(
+                ["the enrolled goal images differ (before tick 0)".to_string()]
+                    .into_iter()
+                    .chain(modes)
+                    .collect::<Vec<_>>()
+                    .join("; "),
+            ),
+        });
+    }
     let n = fa.phases.len().max(fb.phases.len());
     let i = (0..n).find(|&i| fa.phases.get(i) != fb.phases.get(i))?;
     let (pa, pb) = (fa.phases.get(i), fb.phases.get(i));
@@ -111,6 +140,9 @@ pub fn first_divergence(a: RunPrint<'_>, b: RunPrint<'_>) -> Option<Divergence> 
         (None, None) => {}
     }
     narrow(&mut d, a.rows, b.rows);
+    if let Some(m) = modes {
+        d.note = Some(d.note.map_or(m.clone(), |n| format!("{n}; {m}")));
+    }
     Some(d)
 }
 
@@ -162,6 +194,8 @@ mod tests {
     fn print(phases: &[(&str, u64, u64)]) -> Fingerprint {
         Fingerprint {
             hash: FINGERPRINT_HASH.into(),
+            deterministic: false,
+            goal_image: Some("goal".into()),
             ticks: phases.iter().map(|p| p.2).sum(),
             phases: phases
                 .iter()
@@ -260,6 +294,22 @@ mod tests {
         .unwrap();
         assert_eq!((d.from_tick, d.at_tick), (41, Some(50)));
         assert!(d.to_string().contains("between tick 41 and tick 50"), "{d}");
+    }
+
+    #[test]
+    fn another_goal_image_and_another_mode_are_named() {
+        let a = print(&[("await_selection", 0, 3), ("approach", 3, 100)]);
+        let mut b = a.clone();
+        b.goal_image = Some("other".into());
+        b.deterministic = true;
+        let run = |f| RunPrint {
+            fingerprint: f,
+            rows: &[],
+        };
+        let d = first_divergence(run(&a), run(&b)).unwrap();
+        let note = d.note.unwrap();
+        assert!(note.contains("goal images differ"), "{note}");
+        assert!(note.contains("run B ran in the deterministic mode"), "{note}");
     }
 
     #[test]

@@ -143,6 +143,13 @@ pub struct PhaseFingerprint {
 pub struct Fingerprint {
     /// The hashing ([`FINGERPRINT_HASH`]).
     pub hash: String,
+    /// Whether the run's process was in the deterministic mode (`--deterministic`).
+    #[serde(default)]
+    pub deterministic: bool,
+    /// The hash of the goal image the controller enrolled before its first tick (its size and
+    /// pixels), when it had one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub goal_image: Option<String>,
     /// Ticks in the run.
     pub ticks: u64,
     /// The phases in order (a phase entered again, after a halt, is a new entry).
@@ -314,6 +321,7 @@ impl Open {
 /// [`TickHashes`]. It only reads the cycle.
 pub struct Fingerprinter {
     every: Option<u64>,
+    goal_image: Option<String>,
     /// Ticks observed so far.
     ticks: u64,
     /// The run so far, for the tick rows (only with `every`).
@@ -327,10 +335,12 @@ pub struct Fingerprinter {
 
 impl Fingerprinter {
     /// A fingerprinter that also keeps the run's hashes at every `every`-th tick (ticks 0,
-    /// N, 2N, ... and the last one), when given; `every` of 0 is taken as 1.
-    pub fn new(every: Option<u64>) -> Fingerprinter {
+    /// N, 2N, ... and the last one), when given; `every` of 0 is taken as 1. `goal_image` is
+    /// the image the controller enrolled before the run, if any.
+    pub fn new(every: Option<u64>, goal_image: Option<&CameraFrame>) -> Fingerprinter {
         Fingerprinter {
             every: every.map(|n| n.max(1)),
+            goal_image: goal_image.map(|f| hex64(&Bytes::default().frame(f).digest())),
             ticks: 0,
             run: Chains::default(),
             open: None,
@@ -360,8 +370,9 @@ impl Fingerprinter {
     }
 
     /// The fingerprint, and the tick rows (empty without `every`; the last tick always has
-    /// one, so two runs' ends are compared).
-    pub fn finish(mut self) -> (Fingerprint, Vec<TickHashes>) {
+    /// one, so two runs' ends are compared). `deterministic` says whether the process ran in
+    /// the deterministic mode.
+    pub fn finish(mut self, deterministic: bool) -> (Fingerprint, Vec<TickHashes>) {
         if self.every.is_some() && !self.last.1 {
             let row = self.row();
             self.rows.push(row);
@@ -369,6 +380,8 @@ impl Fingerprinter {
         self.phases.extend(self.open.take().map(Open::close));
         let fingerprint = Fingerprint {
             hash: FINGERPRINT_HASH.to_string(),
+            deterministic,
+            goal_image: self.goal_image,
             ticks: self.ticks,
             phases: self.phases,
         };
@@ -436,7 +449,7 @@ mod tests {
         every: Option<u64>,
         perturb: impl Fn(u64, &mut Observation),
     ) -> (Fingerprint, Vec<TickHashes>) {
-        let mut f = Fingerprinter::new(every);
+        let mut f = Fingerprinter::new(every, None);
         for k in 0..n {
             let t = k as f64 * 0.05;
             let mut obs = Observation {
@@ -464,7 +477,7 @@ mod tests {
             };
             f.cycled(&step, &command);
         }
-        f.finish()
+        f.finish(false)
     }
 
     #[test]

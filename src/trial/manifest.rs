@@ -32,6 +32,10 @@ pub struct BatchIdentity {
     pub method: String,
     /// Whether the stereo pair was fitted (`--stereo`).
     pub stereo: bool,
+    /// Whether the shard ran in the deterministic mode (`--deterministic`); shards of one
+    /// batch must agree, or their trials may differ by CPU.
+    #[serde(default)]
+    pub deterministic: bool,
     /// SHA-256 of the URDF file (hex).
     pub urdf_sha256: String,
     /// SHA-256 of the sensors file (hex).

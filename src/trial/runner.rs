@@ -6,6 +6,7 @@ use std::path::Path;
 
 use nalgebra::{Isometry3, Vector3};
 
+use super::deterministic;
 use super::grasp_plan::{grasp_plan, GraspPlanError};
 use super::ground_truth::GroundTruth;
 use super::judge::{judge_delivery, GroundTruthJudge};
@@ -395,10 +396,12 @@ fn drive_inner<P: TrialPlant>(
         opts.max_selections,
         period_s,
     );
+    // The frames start with the enrolled goal image.
+    let goal_image = frames.first().map(|(_, f)| f);
+    let mut fingerprinter = Fingerprinter::new(opts.fingerprint_every, goal_image);
     let mut frames = PhaseFrames::new(frames);
     let mut trajectory = Trajectory::new(model, &goal.id);
     let mut judge = GroundTruthJudge::new(&goal.id, opts.max_time_s);
-    let mut fingerprinter = Fingerprinter::new(opts.fingerprint_every);
     let mut session = Session::new(model, task, period_s);
     let end = {
         // With a recording, every answer of the operator is recorded too.
@@ -442,7 +445,7 @@ fn drive_inner<P: TrialPlant>(
         End::Judged(verdict) => verdict.failure(),
     };
     let frames = frames.finish(plant);
-    let (fingerprint, fingerprint_ticks) = fingerprinter.finish();
+    let (fingerprint, fingerprint_ticks) = fingerprinter.finish(deterministic::is_active());
     let failure = failure.or_else(|| {
         judge_delivery(
             model,

@@ -10,6 +10,7 @@
 
 pub mod camshift;
 pub mod disparity;
+pub mod dispatch;
 pub mod excluded;
 pub mod goal_db;
 pub mod homography_pose;
