@@ -166,6 +166,7 @@ fn another_seed_differs_from_the_first_tick_on() {
     let b = kitchen(Some(seed + 1), 1.0, None);
     let d = divergence(&a, &b).expect("another seed is another trial");
     println!("{d}");
+    assert!(d.goal_image_differs, "{d}");
     assert_eq!(d.at_tick, Some(0), "{d}");
     // The clock, the encoders and the wheels start alike; the room does not.
     let first = d.stream().unwrap();

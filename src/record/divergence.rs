@@ -17,6 +17,11 @@ pub struct RunPrint<'a> {
 /// Where two runs first differ.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Divergence {
+    /// The goal images the controllers enrolled before their first tick differ (the streams
+    /// may still agree, or part later).
+    pub goal_image_differs: bool,
+    /// Whether the streams differ at all (the fields below say where).
+    pub streams_differ: bool,
     /// The phase in which they part, as run A has it, and its index among A's phases.
     pub phase: (usize, String),
     /// The first tick that can differ: every tick before it hashed the same in both runs.
@@ -42,25 +47,33 @@ impl Divergence {
 
 impl fmt::Display for Divergence {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        let names: Vec<&str> = self.streams.iter().map(|s| s.name()).collect();
-        let at = match self.at_tick {
-            Some(t) if t == self.from_tick => format!("at tick {t}"),
-            Some(t) => format!("between tick {} and tick {t}", self.from_tick),
-            None => format!("from tick {} on", self.from_tick),
-        };
-        let time = self.t_s.map_or(String::new(), |t| format!(" (t = {t:.3} s)"));
-        let (i, phase) = &self.phase;
-        write!(f, "first difference {at}{time}, in phase {i} ({phase})")?;
-        if let Some((first, rest)) = names.split_first() {
-            write!(f, ": stream {first}")?;
-            if !rest.is_empty() {
-                write!(f, " (also differing there: {})", rest.join(", "))?;
+        let mut parts = Vec::new();
+        if self.goal_image_differs {
+            parts.push("the enrolled goal images differ (before tick 0)".to_string());
+            if !self.streams_differ {
+                parts.push("the streams are identical".to_string());
             }
         }
-        if let Some(note) = &self.note {
-            write!(f, "; {note}")?;
+        if self.streams_differ {
+            let at = match self.at_tick {
+                Some(t) if t == self.from_tick => format!("at tick {t}"),
+                Some(t) => format!("between tick {} and tick {t}", self.from_tick),
+                None => format!("from tick {} on", self.from_tick),
+            };
+            let time = self.t_s.map_or(String::new(), |t| format!(" (t = {t:.3} s)"));
+            let (i, phase) = &self.phase;
+            let mut s = format!("first difference {at}{time}, in phase {i} ({phase})");
+            let names: Vec<&str> = self.streams.iter().map(|s| s.name()).collect();
+            if let Some((first, rest)) = names.split_first() {
+                s += &format!(": stream {first}");
+                if !rest.is_empty() {
+                    s += &format!(" (also differing there: {})", rest.join(", "));
+                }
+            }
+            parts.push(s);
         }
-        Ok(())
+        parts.extend(self.note.clone());
+        write!(f, "{}", parts.join("; "))
     }
 }
 
@@ -71,6 +84,8 @@ pub fn first_divergence(a: RunPrint<'_>, b: RunPrint<'_>) -> Option<Divergence> 
     let (fa, fb) = (a.fingerprint, b.fingerprint);
     if fa.hash != fb.hash {
         return Some(Divergence {
+            goal_image_differs: false,
+            streams_differ: false,
             phase: (0, String::new()),
             from_tick: 0,
             at_tick: None,
@@ -82,40 +97,50 @@ pub fn first_divergence(a: RunPrint<'_>, b: RunPrint<'_>) -> Option<Divergence> 
             )),
         });
     }
-    let mode = |deterministic: bool| if deterministic { "in" } else { "outside" };
-    let modes = (fa.deterministic != fb.deterministic).then(|| {
-        format!(
-            "run A ran {} the deterministic mode, run B {} it",
-            mode(fa.deterministic),
-            mode(fb.deterministic)
-        )
-    });
     // A report written before goal images were hashed has none: nothing to compare.
-    let goals_differ = matches!(
+    let goal_image_differs = matches!(
         (&fa.goal_image, &fb.goal_image),
         (Some(ga), Some(gb)) if ga != gb
     );
-    if goals_differ {
-        return Some(Divergence {
+    let mut d = match (streams_divergence(a, b), goal_image_differs) {
+        (None, false) => return None,
+        (None, true) => Divergence {
+            goal_image_differs,
+            streams_differ: false,
             phase: (0, fa.phases.first().map_or(String::new(), |p| p.phase.clone())),
             from_tick: 0,
             at_tick: None,
             t_s: None,
             streams: Vec::new(),
-            note: Some(
-                ["the enrolled goal images differ (before tick 0)".to_string()]
-                    .into_iter()
-                    .chain(modes)
-                    .collect::<Vec<_>>()
-                    .join("; "),
-            ),
-        });
+            note: None,
+        },
+        (Some(d), _) => Divergence {
+            goal_image_differs,
+            ..d
+        },
+    };
+    if fa.deterministic != fb.deterministic {
+        let mode = |deterministic: bool| if deterministic { "in" } else { "outside" };
+        let modes = format!(
+            "run A ran {} the deterministic mode, run B {} it",
+            mode(fa.deterministic),
+            mode(fb.deterministic)
+        );
+        d.note = Some(d.note.map_or(modes.clone(), |n| format!("{n}; {modes}")));
     }
+    Some(d)
+}
+
+/// The first difference between the runs' streams.
+fn streams_divergence(a: RunPrint<'_>, b: RunPrint<'_>) -> Option<Divergence> {
+    let (fa, fb) = (a.fingerprint, b.fingerprint);
     let n = fa.phases.len().max(fb.phases.len());
     let i = (0..n).find(|&i| fa.phases.get(i) != fb.phases.get(i))?;
     let (pa, pb) = (fa.phases.get(i), fb.phases.get(i));
     let from_tick = pa.or(pb).map_or(0, |p| p.first_tick);
     let mut d = Divergence {
+        goal_image_differs: false,
+        streams_differ: true,
         phase: (i, pa.or(pb).map_or(String::new(), |p| p.phase.clone())),
         from_tick,
         at_tick: None,
@@ -140,9 +165,6 @@ pub fn first_divergence(a: RunPrint<'_>, b: RunPrint<'_>) -> Option<Divergence> 
         (None, None) => {}
     }
     narrow(&mut d, a.rows, b.rows);
-    if let Some(m) = modes {
-        d.note = Some(d.note.map_or(m.clone(), |n| format!("{n}; {m}")));
-    }
     Some(d)
 }
 
@@ -307,9 +329,14 @@ mod tests {
             rows: &[],
         };
         let d = first_divergence(run(&a), run(&b)).unwrap();
-        let note = d.note.unwrap();
-        assert!(note.contains("goal images differ"), "{note}");
-        assert!(note.contains("run B ran in the deterministic mode"), "{note}");
+        assert!(d.goal_image_differs);
+        let text = d.to_string();
+        assert!(text.contains("goal images differ"), "{text}");
+        assert!(text.contains("the streams are identical"), "{text}");
+        assert!(
+            text.contains("outside the deterministic mode, run B in it"),
+            "{text}"
+        );
     }
 
     #[test]

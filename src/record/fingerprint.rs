@@ -492,7 +492,7 @@ mod tests {
             .map(|p| (p.phase.as_str(), p.first_tick, p.ticks))
             .collect();
         assert_eq!(phases, [("await_selection", 0, 3), ("approach", 3, 37)]);
-        assert_eq!(a.phases[1].first_t_s, 0.15);
+        assert_eq!(a.phases[1].first_t_s, 3.0 * 0.05);
         // Rows at ticks 0, 10, 20, 30 and the last, 39.
         let ticks: Vec<u64> = rows.iter().map(|r| r.tick).collect();
         assert_eq!(ticks, [0, 10, 20, 30, 39]);
