@@ -6,11 +6,12 @@
 #   mesa-vulkan-drivers, libegl1, libegl-mesa0, libgl1-mesa-dri: CPU rendering for wgpu
 #   (lavapipe through Vulkan, llvmpipe through GL) on machines without a GPU.
 #   fonts-dejavu-core: the font of the trial plots (weights.png, velocities.png).
+#   qemu-user: an emulated CPU without AVX or FMA for scripts/check-determinism.sh.
 # With --slurm, also what scripts/slurm-local.sh needs for its one-node Slurm cluster:
 #   slurm-wlm (slurmctld, slurmd, sbatch/squeue/scontrol), munge (Slurm's authentication).
 # (The emulated T7's Lua 5.1, mlua's vendored source, builds with the C compiler Rust links with.)
 set -euo pipefail
-PKGS=(clang libclang-dev linux-libc-dev libopencv-dev pkg-config mesa-vulkan-drivers libegl1 libegl-mesa0 libgl1-mesa-dri fonts-dejavu-core)
+PKGS=(clang libclang-dev linux-libc-dev libopencv-dev pkg-config mesa-vulkan-drivers libegl1 libegl-mesa0 libgl1-mesa-dri fonts-dejavu-core qemu-user)
 for arg in "$@"; do
   case "$arg" in
     --slurm) PKGS+=(slurm-wlm munge) ;;

@@ -17,11 +17,13 @@ use wmra::trial::plant::TrialPlant;
 use wmra::trial::report::write_trial;
 use wmra::trial::runner::{drive, prepare, TrialOptions, TrialOutcome};
 
-/// The simulator, with the lowest bit of the first IR reading flipped at one tick.
+/// The simulator, with the lowest bit of the first IR reading flipped at one tick; it keeps
+/// the first observation.
 struct Flipped {
     sim: SimBackend,
     tick: u64,
     flip_at: Option<u64>,
+    first: Option<Observation>,
 }
 
 impl Backend for Flipped {
@@ -35,6 +37,7 @@ impl Backend for Flipped {
             obs.ir_volts[0] = f64::from_bits(obs.ir_volts[0].to_bits() ^ 1);
         }
         self.tick += 1;
+        self.first.get_or_insert_with(|| obs.clone());
         Ok(obs)
     }
 
@@ -69,8 +72,13 @@ impl TrialPlant for FlippedPlant {
 }
 
 /// The first `max_time_s` of the kitchen trial of `seed` (the scene's own when `None`), with
-/// the tick hashes kept every tick and the first IR reading's lowest bit flipped at `flip_at`.
-fn kitchen(seed: Option<u64>, max_time_s: f64, flip_at: Option<u64>) -> TrialOutcome {
+/// the tick hashes kept every tick and the first IR reading's lowest bit flipped at `flip_at`;
+/// the outcome and the first observation.
+fn kitchen_first(
+    seed: Option<u64>,
+    max_time_s: f64,
+    flip_at: Option<u64>,
+) -> (TrialOutcome, Observation) {
     let m = RobotModel::load_default().unwrap();
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes");
     let base = Scenario::load(&dir.join("kitchen.toml")).unwrap();
@@ -91,11 +99,19 @@ fn kitchen(seed: Option<u64>, max_time_s: f64, flip_at: Option<u64>) -> TrialOut
         sim,
         tick: 0,
         flip_at,
+        first: None,
     };
     let mut plant = FlippedPlant {
         robot: Limiter::new(flipped, LimiterConfig::default()),
     };
-    drive(&m, &mut plant, setup, &opts)
+    let outcome = drive(&m, &mut plant, setup, &opts);
+    let first = plant.robot.inner_mut().first.take().unwrap();
+    (outcome, first)
+}
+
+/// [`kitchen_first`]'s outcome.
+fn kitchen(seed: Option<u64>, max_time_s: f64, flip_at: Option<u64>) -> TrialOutcome {
+    kitchen_first(seed, max_time_s, flip_at).0
 }
 
 fn divergence(a: &TrialOutcome, b: &TrialOutcome) -> Option<Divergence> {
@@ -162,14 +178,36 @@ fn one_flipped_bit_of_one_ir_reading_is_named_with_its_tick() {
 fn another_seed_differs_from_the_first_tick_on() {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes");
     let seed = Scenario::load(&dir.join("kitchen.toml")).unwrap().seed;
-    let a = kitchen(Some(seed), 1.0, None);
-    let b = kitchen(Some(seed + 1), 1.0, None);
+    let (a, first_a) = kitchen_first(Some(seed), 1.0, None);
+    let (b, first_b) = kitchen_first(Some(seed + 1), 1.0, None);
     let d = divergence(&a, &b).expect("another seed is another trial");
     println!("{d}");
     assert!(d.goal_image_differs, "{d}");
     assert_eq!(d.at_tick, Some(0), "{d}");
-    // The clock, the encoders and the wheels start alike; the room does not.
-    let first = d.stream().unwrap();
-    assert!(matches!(first, Stream::Ir | Stream::Camera), "{d}");
-    assert!(!d.streams.contains(&Stream::Time), "{d}");
+    // The streams named are those whose first readings differ, in tick order.
+    let (x, y) = (&first_a, &first_b);
+    let differing: Vec<Stream> = [
+        (Stream::Time, x.t_s != y.t_s),
+        (
+            Stream::Joints,
+            x.arm_q_rad != y.arm_q_rad || x.gripper_opening_m != y.gripper_opening_m,
+        ),
+        (Stream::Wheels, x.wheel_angles_rad != y.wheel_angles_rad),
+        (Stream::Ir, x.ir_volts != y.ir_volts),
+        (Stream::Camera, x.camera != y.camera),
+        (Stream::Stereo, x.stereo != y.stereo),
+    ]
+    .into_iter()
+    .filter_map(|(s, differs)| differs.then_some(s))
+    .collect();
+    assert!(!differing.is_empty());
+    assert!(!differing.contains(&Stream::Time));
+    let observed: Vec<Stream> = d
+        .streams
+        .iter()
+        .copied()
+        .filter(|s| !matches!(s, Stream::Operator | Stream::Commands))
+        .collect();
+    assert_eq!(observed, differing, "{d}");
+    assert_eq!(d.stream(), differing.first().copied(), "{d}");
 }

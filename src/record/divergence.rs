@@ -60,7 +60,9 @@ impl fmt::Display for Divergence {
                 Some(t) => format!("between tick {} and tick {t}", self.from_tick),
                 None => format!("from tick {} on", self.from_tick),
             };
-            let time = self.t_s.map_or(String::new(), |t| format!(" (t = {t:.3} s)"));
+            let time = self
+                .t_s
+                .map_or(String::new(), |t| format!(" (t = {t:.3} s)"));
             let (i, phase) = &self.phase;
             let mut s = format!("first difference {at}{time}, in phase {i} ({phase})");
             let names: Vec<&str> = self.streams.iter().map(|s| s.name()).collect();
@@ -107,7 +109,10 @@ pub fn first_divergence(a: RunPrint<'_>, b: RunPrint<'_>) -> Option<Divergence> 
         (None, true) => Divergence {
             goal_image_differs,
             streams_differ: false,
-            phase: (0, fa.phases.first().map_or(String::new(), |p| p.phase.clone())),
+            phase: (
+                0,
+                fa.phases.first().map_or(String::new(), |p| p.phase.clone()),
+            ),
             from_tick: 0,
             at_tick: None,
             t_s: None,

@@ -513,7 +513,10 @@ mod tests {
         let (b, rows_b) = run(40, Some(1), flip);
         // The IR stream of the approach differs, and nothing else.
         assert_eq!(a.phases[0], b.phases[0]);
-        assert_eq!(a.phases[1].hashes.differing(&b.phases[1].hashes), [Stream::Ir]);
+        assert_eq!(
+            a.phases[1].hashes.differing(&b.phases[1].hashes),
+            [Stream::Ir]
+        );
         let d = first_divergence(
             RunPrint {
                 fingerprint: &a,

@@ -92,11 +92,10 @@ pub fn load(path: &Path) -> Result<TrialPrint, FingerprintFileError> {
         move |source| FingerprintFileError::Io { path, source }
     };
     let text = std::fs::read_to_string(&report).map_err(io(&report))?;
-    let r: TrialReport =
-        serde_json::from_str(&text).map_err(|e| FingerprintFileError::Report {
-            path: report.clone(),
-            problem: e.to_string(),
-        })?;
+    let r: TrialReport = serde_json::from_str(&text).map_err(|e| FingerprintFileError::Report {
+        path: report.clone(),
+        problem: e.to_string(),
+    })?;
     let fingerprint = r
         .fingerprint
         .ok_or_else(|| FingerprintFileError::NoFingerprint {

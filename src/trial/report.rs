@@ -8,8 +8,8 @@ use serde::{Deserialize, Serialize};
 
 use super::plots::{plot_velocities, plot_weights, PlotError};
 use crate::backend::CameraFrame;
-use crate::record::Fingerprint;
 pub use crate::control::log::{VelocityRow, WeightsRow};
+use crate::record::Fingerprint;
 
 /// Why a trial failed.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
