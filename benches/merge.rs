@@ -53,6 +53,7 @@ fn report(i: u64) -> TrialReport {
         duration_s: t + 1.0,
         task_time_s: (!failed).then_some(t),
         selections: 1,
+        fingerprint: None,
     }
 }
 
@@ -85,6 +86,7 @@ fn write_batch(dir: &Path) {
         distance: "fused".into(),
         method: "generalized".into(),
         stereo: false,
+        deterministic: false,
         urdf_sha256: "1".repeat(64),
         sensors_sha256: "2".repeat(64),
     };

@@ -3,6 +3,8 @@
 mod check;
 mod console;
 mod console_operator;
+mod deterministic;
+mod diff_runs;
 mod hw;
 mod kinematics;
 mod list;
@@ -41,6 +43,9 @@ pub enum CliError {
     /// A replay's commands differ from the recorded ones.
     #[error("{0}")]
     Replay(String),
+    /// Two runs' fingerprints differ (where, in words).
+    #[error("{0}")]
+    Diverged(String),
     /// A command-line value was malformed.
     #[error("{flag}: {problem}")]
     Usage {
@@ -216,6 +221,13 @@ pub enum Command {
         #[command(flatten)]
         args: replay::ReplayArgs,
     },
+    /// Compare two trials' fingerprints (their output folders or report.json files) and name
+    /// the first tick and stream at which they differ; exit 1 when they differ.
+    DiffRuns {
+        /// The runs.
+        #[command(flatten)]
+        args: diff_runs::DiffRunsArgs,
+    },
     /// Run a batch of trials in parallel (or one shard of it) and summarize them beside the
     /// thesis's results; `wmra trials merge` summarizes a batch run as shards.
     #[command(args_conflicts_with_subcommands = true)]
@@ -238,13 +250,24 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
         Command::Check { model } => check::run(&model.load()?, &model.paths()),
         Command::Kinematics { model, query } => kinematics::run(&model.load()?, &query),
         Command::Sim { model, args } => sim::run(model.load()?, &args),
-        Command::Trial { model, args } => trial::run(model.load()?, &model, &args),
+        Command::Trial { model, args } => {
+            if args.deterministic {
+                deterministic::enter()?;
+            }
+            trial::run(model.load()?, &model, &args)
+        }
         Command::Trials {
             command: Some(command),
             ..
         } => merge::run(&command),
-        Command::Trials { model, args, .. } => trial::run_batch_cli(&model, model.load()?, &args),
+        Command::Trials { model, args, .. } => {
+            if args.deterministic {
+                deterministic::enter()?;
+            }
+            trial::run_batch_cli(&model, model.load()?, &args)
+        }
         Command::Replay { model, args } => replay::run(&model, &args),
+        Command::DiffRuns { args } => diff_runs::run(&args),
         Command::Render { model, args } => render::render(model.load()?, &args),
         Command::Enroll { model, args } => render::enroll(model.load()?, &args),
         Command::Hw { model, command } => hw::check(model.load()?, &command),

@@ -3,6 +3,8 @@
 
 pub mod batch;
 pub mod classes;
+pub mod deterministic;
+pub mod fingerprints;
 pub mod grasp_plan;
 pub mod ground_truth;
 pub mod hil;

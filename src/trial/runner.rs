@@ -6,6 +6,7 @@ use std::path::Path;
 
 use nalgebra::{Isometry3, Vector3};
 
+use super::deterministic;
 use super::grasp_plan::{grasp_plan, GraspPlanError};
 use super::ground_truth::GroundTruth;
 use super::judge::{judge_delivery, GroundTruthJudge};
@@ -25,7 +26,9 @@ use crate::control::operator::Operator;
 use crate::control::session::{End, Observer, Plant, Session};
 use crate::control::task::{HaltReason, Phase, TaskConfig, TaskMachine};
 use crate::model::RobotModel;
-use crate::record::{ControllerSetup, RecordError, RecordStats, Recorder, RunInfo};
+use crate::record::{
+    ControllerSetup, Fingerprinter, RecordError, RecordStats, Recorder, RunInfo, TickHashes,
+};
 use crate::vision::GoalImage;
 
 /// Options of one trial.
@@ -46,6 +49,9 @@ pub struct TrialOptions {
     pub max_selections: u32,
     /// The controller's method.
     pub method: Method,
+    /// Keep the fingerprint's running hashes every this many ticks (`fingerprint.jsonl`, for
+    /// finding the tick at which two runs part), when given.
+    pub fingerprint_every: Option<u64>,
 }
 
 impl TrialOptions {
@@ -59,6 +65,7 @@ impl TrialOptions {
             max_time_s: 300.0,
             max_selections: 4,
             method: Method::Generalized,
+            fingerprint_every: None,
         }
     }
 }
@@ -78,6 +85,9 @@ pub struct TrialOutcome {
     pub frames: Vec<(String, CameraFrame)>,
     /// The run's recording, when one was asked for: what it holds, or why it did not finish.
     pub recording: Option<Result<RecordStats, String>>,
+    /// The fingerprint's running hashes every `fingerprint_every` ticks (`fingerprint.jsonl`);
+    /// empty without it.
+    pub fingerprint_ticks: Vec<TickHashes>,
 }
 
 /// Why a trial could not even be run.
@@ -407,6 +417,9 @@ fn drive_inner<P: TrialPlant>(
         opts.max_selections,
         period_s,
     );
+    // The frames start with the enrolled goal image.
+    let goal_image = frames.first().map(|(_, f)| f);
+    let mut fingerprinter = Fingerprinter::new(opts.fingerprint_every, goal_image);
     let mut frames = PhaseFrames::new(frames);
     let mut trajectory = Trajectory::new(model, &goal.id);
     let mut judge = GroundTruthJudge::new(&goal.id, opts.max_time_s);
@@ -421,7 +434,8 @@ fn drive_inner<P: TrialPlant>(
             }
             None => &mut operator,
         };
-        let mut observers: Vec<&mut dyn Observer<P>> = vec![&mut frames];
+        // The fingerprint first: it sees the cycle before anything else could.
+        let mut observers: Vec<&mut dyn Observer<P>> = vec![&mut fingerprinter, &mut frames];
         for o in extra.iter_mut() {
             observers.push(&mut **o);
         }
@@ -452,6 +466,7 @@ fn drive_inner<P: TrialPlant>(
         End::Judged(verdict) => verdict.failure(),
     };
     let frames = frames.finish(plant);
+    let (fingerprint, fingerprint_ticks) = fingerprinter.finish(deterministic::is_active());
     let failure = failure.or_else(|| {
         judge_delivery(
             model,
@@ -483,6 +498,7 @@ fn drive_inner<P: TrialPlant>(
         duration_s: t,
         task_time_s: judge.task_time_s(),
         selections: operator.selections,
+        fingerprint: Some(fingerprint),
     };
     let recording = recorder.map(|r| {
         let outcome = match &report.cause {
@@ -498,5 +514,6 @@ fn drive_inner<P: TrialPlant>(
         trajectory: trajectory.rows,
         frames,
         recording,
+        fingerprint_ticks,
     }
 }
