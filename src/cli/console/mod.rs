@@ -47,7 +47,7 @@ pub struct ConsoleArgs {
     #[arg(long, default_value = "sim", value_parser = ["sim", "hw"])]
     pub backend: String,
     /// Scenario file (simulator).
-    #[arg(long, default_value = concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/kitchen.toml"))]
+    #[arg(long, default_value = super::DEFAULT_SCENE)]
     pub scene: PathBuf,
     /// Simulated seconds per wall second (simulator only; 1 is real time).
     #[arg(long, default_value_t = 1.0)]

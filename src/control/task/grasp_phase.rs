@@ -70,7 +70,10 @@ impl TaskMachine {
         }
         let frame = obs.camera.as_ref().filter(|f| self.sift.take(f.t_s));
         if let Some(frame) = frame {
-            match match_goal(&self.config.goal, frame, self.last_match_region) {
+            let found = match_goal(&self.config.goal, frame, self.last_match_region);
+            let pairs = found.as_ref().map_or(Vec::new(), |m| m.pairs.clone());
+            self.sift_matches = Some((frame.t_s, pairs));
+            match found {
                 Ok(m) if m.pairs.len() >= 4 => {
                     self.last_match_t = obs.t_s;
                     self.last_match_region = region_around(&m.pairs, frame);

@@ -65,6 +65,9 @@ pub struct TaskMachine {
     pub(super) last_match_region: Option<PixelRect>,
     /// Which grasp-phase frames SIFT runs on.
     pub(super) sift: SiftCadence,
+    /// The latest SIFT frame's capture time (s, backend clock) and its matched pairs (goal
+    /// image px, frame px), for a live view (`view.rs`).
+    pub(super) sift_matches: Option<(f64, Vec<crate::vision::MatchedPair>)>,
     pub(super) ibvs_error: Option<f64>,
     /// The goal view's yaw from the latest SIFT frames' homographies (rad), newest last.
     pub(super) view_yaws: VecDeque<f64>,
@@ -176,6 +179,7 @@ impl TaskMachine {
             last_match_t: 0.0,
             last_match_region: None,
             sift: SiftCadence::starting(0.0),
+            sift_matches: None,
             ibvs_error: None,
             view_yaws: VecDeque::new(),
             pre_grasp: true,

@@ -18,6 +18,7 @@ mod phase;
 mod region_grasp;
 mod selection_phase;
 mod sift_cadence;
+mod view;
 
 pub use config::TaskConfig;
 pub use machine::TaskMachine;
