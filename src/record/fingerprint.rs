@@ -279,6 +279,11 @@ fn cycle_digests(step: &Step, command: &Command) -> [(Stream, TickDigest); 2] {
             .f64s(&[j.chair_v_m_s, j.chair_omega_rad_s]),
         Step::Waited => op.u64(4),
         Step::NoFrame => op.u64(5),
+        Step::Held(why) => {
+            op.u64(6).u64(why.len() as u64);
+            op.0.extend_from_slice(why.as_bytes());
+            &mut op
+        }
     };
     let gripper = match command.gripper {
         GripperCommand::Open => 0,
