@@ -271,6 +271,7 @@ fn approach_at(
         approach_yaw_rad: None,
         hold_chair: false,
         arm_finish_allowed: true,
+        hold_grasp_height: false,
     };
     approach_step(m, &input, &ApproachParams::default()).unwrap()
 }

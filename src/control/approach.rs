@@ -17,6 +17,19 @@ use crate::model::{CameraIntrinsics, RobotModel, ARM_DOF};
 
 /// Half-height fraction around the image centre within which the goal's row is left alone.
 const VERTICAL_DEAD_BAND: f64 = 0.4;
+/// With `ApproachInput::hold_grasp_height`, the dead band is whole this far from the goal
+/// (m) ...
+const BAND_WHOLE_M: f64 = 2.0;
+/// ... and closed this near (m): the tool is brought to the grasp height while the chair is
+/// still away from the goal's furniture. With the dead band all the way in, the tool stayed
+/// at its start height, 8 cm below a 0.84 m table's top, and the paddles met the table's edge
+/// (generated scenes: no goal on a support 0.8-1.0 m high was grasped, 0 of 11).
+const BAND_CLOSED_M: f64 = 1.2;
+/// Camera-to-goal distance (m) within which the forward speed waits on the grasp height
+/// (`height_gate`) ...
+const HEIGHT_GATE_M: f64 = 1.0;
+/// ... stopping at this height error (m).
+const HEIGHT_TOLERANCE_M: f64 = 0.06;
 /// Largest arm weight while the potential field steers the chair away from the goal.
 const AVOIDANCE_ARM_WEIGHT: f64 = 1.0;
 /// While the potential field steers the chair away from the goal, the arm keeps the camera at
@@ -116,6 +129,10 @@ pub struct ApproachInput<'a> {
     /// Whether the arm may begin to finish the approach alone this cycle (the generalized
     /// method allows it only once two distance cues agree that the goal is that near).
     pub arm_finish_allowed: bool,
+    /// Whether the vertical dead band closes from `BAND_WHOLE_M` to `BAND_CLOSED_M` (the
+    /// generalized method), so the tool reaches the grasp height before the goal's furniture;
+    /// otherwise it stays whole.
+    pub hold_grasp_height: bool,
 }
 
 /// The paddles close this fraction of the goal's height above its centre (the grasp plan
@@ -282,16 +299,36 @@ fn wrist_within_reach(frames: &ArmFrames, goal: &Vector3<f64>, toward: f64, reac
 /// Vertical centring (m/s, up): holds the goal's centroid row `v` at `v_target`, the row that
 /// puts the paddles at the grasp height (the camera rides above the tool point: centring the
 /// goal exactly would lower the paddles into the goal's support), with a dead band of
-/// +/- `VERTICAL_DEAD_BAND` of the half height, at `z` m from the goal with gain `gain`. The
-/// grasp's IBVS sets the final height.
-fn vertical_centring(k: &CameraIntrinsics, v: f64, v_target: f64, z: f64, gain: f64) -> f64 {
-    let band = VERTICAL_DEAD_BAND * k.cy_px;
+/// +/- `VERTICAL_DEAD_BAND` of the half height times `band_fraction` (0..=1), at `z` m from
+/// the goal with gain `gain`. The grasp's IBVS sets the final height.
+fn vertical_centring(
+    k: &CameraIntrinsics,
+    v: f64,
+    v_target: f64,
+    z: f64,
+    gain: f64,
+    band_fraction: f64,
+) -> f64 {
+    let band = VERTICAL_DEAD_BAND * band_fraction * k.cy_px;
     let excess = (v - v_target).abs() - band;
     if excess > 0.0 {
         -gain * (v - v_target).signum() * excess / k.fy_px * z
     } else {
         0.0
     }
+}
+
+/// The factor (0..=1) on the forward speed that holds the tool back while it is off the grasp
+/// height near the goal: 1 farther than `HEIGHT_GATE_M`; nearer, falling linearly to 0 as the
+/// height error (the goal row `v` off `v_target`, px, at `z` m: `(v - v_target) / fy * z`)
+/// grows to `HEIGHT_TOLERANCE_M`. A start 0.35 m before a shelf with the tool 9 cm below the
+/// grasp height drove the paddles into the shelf's board.
+fn height_gate(k: &CameraIntrinsics, v: f64, v_target: f64, z: f64) -> f64 {
+    if z > HEIGHT_GATE_M {
+        return 1.0;
+    }
+    let error_m = ((v - v_target) / k.fy_px * z).abs();
+    (1.0 - error_m / HEIGHT_TOLERANCE_M).clamp(0.0, 1.0)
 }
 
 /// One approach cycle; `None` if the model has no eye-in-hand camera on the last arm link.
@@ -364,14 +401,27 @@ pub fn approach_step(
     let ahead = clearance(free_distance(input.obstacles_m, 0.0, &p.field), &p.field);
     // Forward speed for the remaining distance, then slowed for obstacles (the arm finish
     // ignores them: the chair is held).
-    let distance_speed = (p.k_distance * (z - p.grasp_distance_m)).clamp(0.0, p.max_speed_m_s);
+    let v_target =
+        centroid_row_for_grasp_height(k, -cam_in_tool.translation.y, input.goal_height_m, z);
+    let height_gate = if input.hold_grasp_height {
+        height_gate(k, v, v_target, z)
+    } else {
+        1.0
+    };
+    let distance_speed =
+        (p.k_distance * (z - p.grasp_distance_m)).clamp(0.0, p.max_speed_m_s) * height_gate;
     let speed = distance_speed * chosen_clearance.min(ahead);
     let vertical = vertical_centring(
         k,
         v,
-        centroid_row_for_grasp_height(k, -cam_in_tool.translation.y, input.goal_height_m, z),
+        v_target,
         z,
         p.k_vertical,
+        if input.hold_grasp_height {
+            ((z - BAND_CLOSED_M) / (BAND_WHOLE_M - BAND_CLOSED_M)).clamp(0.0, 1.0)
+        } else {
+            1.0
+        },
     );
     // The chair turns toward the chosen heading (the goal's, or a free zone's) while the
     // camera keeps turning toward the goal: the arm makes up the difference, so steering around
@@ -466,4 +516,43 @@ pub fn approach_step(
         line_offset_m,
         on_line: !arm_finish || line_up.is_none_or(|o| o.abs() <= LINE_TOLERANCE_M),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn qvga() -> CameraIntrinsics {
+        CameraIntrinsics {
+            width_px: 320,
+            height_px: 240,
+            fx_px: 300.0,
+            fy_px: 300.0,
+            cx_px: 160.0,
+            cy_px: 120.0,
+            rate_hz: 20.0,
+        }
+    }
+
+    #[test]
+    fn a_start_below_a_shelf_board_waits_for_the_grasp_height_before_it_advances() {
+        let k = qvga();
+        // 0.35 m from the goal, the goal row 80 px above its target: the tool is 9 cm low.
+        assert_eq!(height_gate(&k, 100.0, 180.0, 0.35), 0.0);
+        // Half the tolerance off: half the speed.
+        let half = 0.5 * HEIGHT_TOLERANCE_M * k.fy_px / 0.35;
+        assert!((height_gate(&k, 180.0 - half, 180.0, 0.35) - 0.5).abs() < 1e-9);
+        // On the grasp height, or still far away: full speed.
+        assert_eq!(height_gate(&k, 180.0, 180.0, 0.35), 1.0);
+        assert_eq!(height_gate(&k, 100.0, 180.0, HEIGHT_GATE_M + 0.1), 1.0);
+    }
+
+    #[test]
+    fn the_vertical_dead_band_closes_as_the_fraction_falls() {
+        let k = qvga();
+        // 30 px off: inside the whole band (48 px), outside a closed one.
+        assert_eq!(vertical_centring(&k, 150.0, 120.0, 1.0, 1.0, 1.0), 0.0);
+        let up = vertical_centring(&k, 150.0, 120.0, 1.0, 1.0, 0.0);
+        assert!((up - (-30.0 / 300.0)).abs() < 1e-12, "{up}");
+    }
 }

@@ -17,4 +17,5 @@ pub mod session;
 pub mod stereo_obstacles;
 pub mod task;
 pub mod user_clearance;
+pub mod user_damper;
 pub mod weights;

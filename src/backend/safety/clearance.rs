@@ -122,6 +122,27 @@ impl KeepOutShapes {
             })
     }
 
+    /// The clearance (m) of every monitored pair with a volume of kind `kind` at joint angles
+    /// `q` (rad), the paddles `opening_m` apart, in a fixed order of pairs; exact below
+    /// `cutoff_m`, a lower bound at least that large beyond. For controllers that keep each
+    /// pair apart.
+    pub fn clearances_to(
+        &self,
+        q: &[f64; ARM_DOF],
+        opening_m: f64,
+        kind: VolumeKind,
+        cutoff_m: f64,
+    ) -> Vec<f64> {
+        let mut d = Vec::new();
+        self.pair_distances(&self.pose_arm(q, opening_m), cutoff_m, &mut d);
+        self.pairs()
+            .into_iter()
+            .zip(d)
+            .filter(|((_, v), _)| self.volumes[*v].kind == kind)
+            .map(|(_, x)| x)
+            .collect()
+    }
+
     /// How deep the arm is inside the `activation_m` shell around the keep-out volumes of
     /// kind `kind` at joint angles `q` (rad), the paddles `opening_m` apart: the sum over the
     /// monitored pairs with such a volume nearer than `activation_m` of

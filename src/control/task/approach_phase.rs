@@ -6,10 +6,11 @@ use super::phase::{HaltReason, Phase};
 use crate::backend::{Command, GripperCommand, Observation};
 use crate::control::approach::{approach_step, ApproachInput};
 use crate::control::distance::distance_from_ellipse;
+use crate::control::elbow::elbow_lift_rates;
 use crate::control::log::WeightsRow;
 use crate::control::method::Method;
 use crate::control::potential_field::Steering;
-use crate::model::{scaled_intrinsics, RobotModel};
+use crate::model::{scaled_intrinsics, RobotModel, ARM_DOF};
 use crate::vision::TrackUpdate;
 
 /// The grasp phase begins only with the goal within this fraction of the image width of the
@@ -99,6 +100,7 @@ impl TaskMachine {
                 Method::Thesis => true,
                 Method::Generalized => self.distance.near(self.config.approach.arm_finish_m),
             },
+            hold_grasp_height: self.config.method == Method::Generalized,
         };
         let Some(out) = approach_step(model, &input, &self.config.approach) else {
             return Command::stop();
@@ -166,8 +168,14 @@ impl TaskMachine {
             warm: out.weights[2],
         });
         self.log_twist(obs.t_s, &out.twist);
+        // The generalized method keeps the elbow up from the start, before the arm reaches
+        // over the goal's furniture (arm_link_3 struck table tops during the approach).
+        let elbow = match self.config.method {
+            Method::Thesis => [0.0; ARM_DOF],
+            Method::Generalized => elbow_lift_rates(&model.arm, &obs.arm_q_rad),
+        };
         Command {
-            arm_rates_rad_s: std::array::from_fn(|i| out.rates[i]),
+            arm_rates_rad_s: std::array::from_fn(|i| out.rates[i] + elbow[i]),
             chair_v_m_s: out.rates[7],
             chair_omega_rad_s: out.rates[8],
             gripper: GripperCommand::Open,

@@ -5,7 +5,9 @@ use nalgebra::{Isometry3, Translation3, Vector3};
 use super::lift_phase::{horizontal_approach, LIFT_BACK_M, LIFT_M};
 use super::machine::TaskMachine;
 use super::phase::{HaltReason, Phase};
+use crate::backend::safety::HeldObject;
 use crate::backend::{Command, GripperCommand, Observation};
+use crate::control::approach::GRASP_ABOVE_CENTRE_FRACTION;
 use crate::kinematics::tool_pose;
 use crate::model::RobotModel;
 
@@ -23,6 +25,17 @@ impl TaskMachine {
             if opening < MISSED_GRASP_M {
                 self.enter(obs.t_s, Phase::Halted(HaltReason::MissedGrasp));
                 return Command::stop();
+            }
+            // From here the controller keeps the held object clear of the user as well: a
+            // box as wide and deep as the paddles closed, as tall as the goal, its centre
+            // below the grasp point (tool y points down).
+            let h = self.config.goal_height_m;
+            if let Some(shapes) = self.keep_clear.as_mut() {
+                shapes.set_held(Some(HeldObject::cuboid(
+                    "held goal",
+                    [opening, h, opening],
+                    Isometry3::translation(0.0, GRASP_ABOVE_CENTRE_FRACTION * h, 0.0),
+                )));
             }
             let tool = tool_pose(&model.arm, &obs.arm_q_rad);
             self.drawing_back = false;

@@ -20,6 +20,7 @@ use crate::control::potential_field::Side;
 use crate::control::self_view::SelfView;
 use crate::control::stereo_obstacles::StereoObstacles;
 use crate::control::user_clearance::{clearance_rates, ACTIVATION_M, DELIVERY_ACTIVATION_M};
+use crate::control::user_damper::damp_toward_user;
 use crate::kinematics::Twist;
 use crate::model::{CameraIntrinsics, RobotModel};
 use crate::vision::excluded::ExcludedRegions;
@@ -278,6 +279,19 @@ impl TaskMachine {
             );
             for (rate, a) in command.arm_rates_rad_s.iter_mut().zip(away) {
                 *rate += a;
+            }
+        }
+        if matches!(
+            self.phase,
+            Phase::Approach | Phase::Grasp | Phase::Lift | Phase::Deliver
+        ) {
+            if let Some(shapes) = self.keep_clear.as_ref() {
+                command.arm_rates_rad_s = damp_toward_user(
+                    shapes,
+                    &obs.arm_q_rad,
+                    obs.gripper_opening_m,
+                    &command.arm_rates_rad_s,
+                );
             }
         }
         command

@@ -65,6 +65,9 @@ impl TaskMachine {
         self.initial_distance_m = None;
         self.hold_chair = false;
         self.ibvs.reset();
+        if let Some(shapes) = self.keep_clear.as_mut() {
+            shapes.set_held(None);
+        }
         self.enter(frame.t_s, Phase::Approach);
         Ok(())
     }
