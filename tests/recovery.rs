@@ -365,7 +365,7 @@ fn plant(s: &Setting, scene: Scene) -> BenchPlant {
 
 /// The task of `method` whose goal image shows the texture of `goal_seed` (the scene's is
 /// [`SEED`]) and whose goal looks `goal_width_m` wide and tall (so that the red square puts it
-/// `goal_width_m / SQUARE_PX * fx` away: 0.05 m is within grasping distance, 0.5 m about 2.5 m
+/// `goal_width_m / SQUARE_PX * fx` away: 0.04 m is within grasping distance, 0.5 m about 2.5 m
 /// off).
 fn task_of(
     model: &RobotModel,
@@ -570,4 +570,165 @@ fn an_errant_centroid_stops_the_robot_at_once_and_a_new_selection_starts_a_fresh
     let last = rows.last().unwrap();
     assert_eq!(last.phase, Phase::Approach);
     assert!(moving(&last.command), "{:?}", last.command);
+}
+
+/// The goal within grasping distance and centred: the approach hands over to the grasp at
+/// once. The goal image was enrolled from another texture, so SIFT never matches: after the
+/// thesis's 2 s without features the task halts with `NoFeatures` and the robot stopped (the
+/// grasp had held the paddles open), and the scripted operator selects again.
+#[test]
+fn a_grasp_that_never_matches_halts_with_no_features_and_the_operator_reselects() {
+    let s = setting();
+    let mut plant = plant(&s, at_the_goal());
+    let (task, _) = task_of(&s.model, Method::Thesis, SEED + 4, 0.04);
+    let mut operator = scripted(&s.model, 4);
+    let (_, rows, task) = session(&s.model, task, &mut plant, &mut operator, 2.5);
+
+    let log = phases(&task);
+    assert_eq!(
+        log[..4],
+        [
+            Phase::Approach,
+            Phase::Grasp,
+            Phase::Halted(HaltReason::NoFeatures),
+            Phase::Approach
+        ],
+        "{log:?}"
+    );
+    let t = |i: usize| task.log()[i].t_s;
+    let without_features = t(2) - t(1);
+    assert!(
+        without_features > 2.0 && without_features <= 2.0 + PERIOD_S + 1e-9,
+        "halted {without_features} s into the grasp"
+    );
+    // The grasp's cycles after the one that entered it (the approach's last command).
+    let grasping: Vec<&Row> = rows
+        .iter()
+        .filter(|r| r.t_s > t(1) && r.t_s < t(2))
+        .collect();
+    assert!(grasping.len() > 30);
+    assert!(grasping
+        .iter()
+        .all(|r| r.command.gripper == GripperCommand::Open));
+    let (halt, _) = halt_cycle(&rows);
+    assert_eq!(halt.command, Command::stop());
+    assert_eq!(sent_at(&plant, halt.t_s), Command::stop());
+    assert!(operator
+        .prompts
+        .iter()
+        .any(|(_, p)| *p == Prompt::Reselect {
+            reason: "NoFeatures".into()
+        }));
+    assert_eq!(operator.inner.selections, 2);
+    assert!((t(3) - t(2) - PERIOD_S).abs() < 1e-9);
+}
+
+/// The same grasp with the goal image of this texture: IBVS converges through the standoff
+/// to the grasp pose and the paddles close on nothing. Once they have stopped, nearly shut,
+/// the task halts with `MissedGrasp` and the robot stopped; out of selections, the trial ends
+/// there and the runner reports the halt as a drop.
+#[test]
+fn paddles_that_close_on_nothing_halt_with_missed_grasp_reported_as_a_drop() {
+    let s = setting();
+    let mut plant = plant(&s, at_the_goal());
+    let task = task_of(&s.model, Method::Thesis, SEED, 0.04);
+    let (report, rows) = trial(&s, task, &mut plant, 1, 60.0);
+
+    assert!(!report.success);
+    assert_eq!(report.cause, Some(FailureCause::Dropped), "{}", report.detail);
+    assert_eq!(report.detail, "MissedGrasp");
+    assert_eq!(report.selections, 1);
+    assert_eq!(
+        report_phases(&report),
+        ["approach", "grasp", "close", "halted"]
+    );
+    let (halt, before) = halt_cycle(&rows);
+    assert_eq!(before.phase, Phase::Close);
+    assert_eq!(before.command.gripper, GripperCommand::Close);
+    assert!(halt.command == Command::stop() && sent_at(&plant, halt.t_s) == Command::stop());
+    assert!(plant.bench().opening_m < 0.008);
+    // It ended when the operator, out of selections, was asked next: no waiting on the
+    // 60 s limit.
+    assert!(
+        (report.duration_s - halt.t_s - PERIOD_S).abs() < 1e-9,
+        "ended at {} s, halted at {} s",
+        report.duration_s,
+        halt.t_s
+    );
+}
+
+/// The contrast: with a 7 cm object between the paddles they stop on it and the task lifts.
+#[test]
+fn paddles_that_close_on_the_goal_lift_it() {
+    let s = setting();
+    let mut plant = plant(&s, at_the_goal());
+    plant.robot.inner_mut().between_paddles_m = 0.07;
+    let (task, _) = task_of(&s.model, Method::Thesis, SEED, 0.04);
+    let mut operator = scripted(&s.model, 4);
+    let (_, rows, task) = session(&s.model, task, &mut plant, &mut operator, 5.0);
+    assert_eq!(
+        phases(&task)[..4],
+        [Phase::Approach, Phase::Grasp, Phase::Close, Phase::Lift],
+        "{:?}",
+        task.log()
+    );
+    assert!(rows.iter().all(|r| !matches!(r.phase, Phase::Halted(_))));
+    assert!((plant.bench().opening_m - 0.07).abs() < 1e-12);
+}
+
+/// Every second one frame shows the colour 30 px off: every approach halts on an errant
+/// centroid. With 3 selections the scripted operator re-selects twice, then gives up at the
+/// fourth prompt; the runner ends the trial at once with the last halt's cause (the centroid
+/// lost: `TargetLost`), long before the 60 s limit.
+#[test]
+fn out_of_selections_the_scripted_operator_gives_up_and_the_trial_fails_with_the_last_halt() {
+    let s = setting();
+    let mut plant = plant(&s, square_jumping(s.goal_px, 30.0, vec![1.0, 2.0, 3.0, 4.0]));
+    let task = task_of(&s.model, Method::Thesis, SEED, 0.5);
+    let (report, rows) = trial(&s, task, &mut plant, 3, 60.0);
+
+    assert!(!report.success);
+    assert_eq!(report.cause, Some(FailureCause::TargetLost), "{}", report.detail);
+    assert!(
+        report.detail.starts_with("ErrantCentroid("),
+        "{}",
+        report.detail
+    );
+    assert_eq!(report.selections, 3);
+    assert_eq!(
+        report_phases(&report),
+        ["approach", "halted", "approach", "halted", "approach", "halted"]
+    );
+    let halts: Vec<f64> = report
+        .phases
+        .iter()
+        .filter(|p| p.phase == "halted")
+        .map(|p| p.t_s)
+        .collect();
+    assert_eq!(halts.len(), 3);
+    for (h, expected) in halts.iter().zip([1.0, 2.0, 3.0]) {
+        assert!((h - expected).abs() < 1e-9, "{halts:?}");
+    }
+    assert!(
+        (report.duration_s - 3.0 - PERIOD_S).abs() < 1e-9,
+        "{}",
+        report.duration_s
+    );
+    let selected = rows
+        .iter()
+        .filter(|r| matches!(r.step, Step::Selected(_)))
+        .count();
+    assert_eq!(selected, 3);
+}
+
+/// Out of selections after a `NoFeatures` halt, the trial fails with `NoFeatures`.
+#[test]
+fn out_of_selections_after_no_features_the_trial_fails_with_no_features() {
+    let s = setting();
+    let mut plant = plant(&s, at_the_goal());
+    let task = task_of(&s.model, Method::Thesis, SEED + 4, 0.04);
+    let (report, _) = trial(&s, task, &mut plant, 1, 60.0);
+    assert_eq!(report.cause, Some(FailureCause::NoFeatures), "{}", report.detail);
+    assert_eq!(report.detail, "NoFeatures");
+    assert_eq!(report_phases(&report), ["approach", "grasp", "halted"]);
 }
