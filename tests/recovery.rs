@@ -732,3 +732,155 @@ fn out_of_selections_after_no_features_the_trial_fails_with_no_features() {
     assert_eq!(report.detail, "NoFeatures");
     assert_eq!(report_phases(&report), ["approach", "grasp", "halted"]);
 }
+
+/// An operator who jogs with `jog` before `until_s` (s), then clicks `click`.
+struct Jogger {
+    jog: Jog,
+    until_s: f64,
+    click: [f64; 2],
+}
+
+impl<P> Operator<P> for Jogger {
+    fn answer(&mut self, _: &Prompt, obs: &Observation, _: &CameraFrame, _: &P) -> Answer {
+        if obs.t_s < self.until_s {
+            Answer::Jog(self.jog)
+        } else {
+            Answer::Select((self.click[0], self.click[1]))
+        }
+    }
+}
+
+/// Teleoperation while the task awaits its selection: each cycle's command is the jog's (the
+/// tool twist resolved by the arm alone, the chair as asked), the `Limiter` clamps the chair's
+/// 0.8 m/s to its 0.5 m/s, the arm and the chair move by what was sent, and the task is not
+/// updated: no phase change, no logged twist, until the click starts the approach.
+#[test]
+fn a_jog_moves_the_robot_through_the_limiter_and_leaves_the_task_alone() {
+    let s = setting();
+    let mut plant = plant(&s, square_jumping(s.goal_px, 0.0, vec![]));
+    let (task, _) = task_of(&s.model, Method::Thesis, SEED, 0.5);
+    let jog = Jog {
+        tool_twist: [0.03, -0.02, 0.02, 0.0, 0.0, 0.0],
+        chair_v_m_s: 0.8,
+        chair_omega_rad_s: -0.2,
+    };
+    let mut operator = Jogger {
+        jog,
+        until_s: 1.0,
+        click: s.goal_px,
+    };
+    let (_, rows, task) = session(&s.model, task, &mut plant, &mut operator, 1.5);
+
+    let jogged: Vec<&Row> = rows.iter().filter(|r| r.t_s < 1.0 - 1e-9).collect();
+    assert_eq!(jogged.len(), 19);
+    let max_v = plant.robot.config().chair_max_v_m_s;
+    for r in &jogged {
+        assert_eq!(r.step, Step::Jogged(jog));
+        assert_eq!(r.phase, Phase::AwaitSelection);
+        let expected = jog_command(&s.model, &r.q, &jog);
+        assert_eq!(r.command, expected);
+        assert!(expected.arm_rates_rad_s.iter().any(|w| w.abs() > 1e-3));
+        let sent = sent_at(&plant, r.t_s);
+        assert_eq!(sent.arm_rates_rad_s, expected.arm_rates_rad_s);
+        assert_eq!(sent.chair_v_m_s, max_v);
+        assert_eq!(sent.chair_omega_rad_s, -0.2);
+    }
+    // The arm moved by the rates sent, the chair by the clamped speed.
+    let (first, last) = (jogged[0], jogged[jogged.len() - 1]);
+    let sent_arm: f64 = jogged
+        .iter()
+        .take(jogged.len() - 1)
+        .map(|r| sent_at(&plant, r.t_s).arm_rates_rad_s[0] * PERIOD_S)
+        .sum();
+    assert!((last.q[0] - first.q[0] - sent_arm).abs() < 1e-9);
+    let r_wheel = s.model.chair.wheel_radius_m;
+    let travelled = (last.wheels[0] + last.wheels[1]) / 2.0 * r_wheel;
+    assert!(
+        (travelled - max_v * PERIOD_S * 18.0).abs() < 1e-9,
+        "{travelled} m"
+    );
+    // The task was not updated meanwhile; the click at 1 s started the approach.
+    assert_eq!(task.log().len(), 1, "{:?}", task.log());
+    assert_eq!(task.log()[0].to, Phase::Approach);
+    assert!((task.log()[0].t_s - 1.0).abs() < 1e-9);
+    assert!(task.velocities_log().iter().all(|v| v.t_s > 1.0));
+}
+
+/// An operator who holds the robot (a latched STOP) while `t_s` is in one of `holds` (s),
+/// and else is `inner`.
+struct Holding<O> {
+    inner: O,
+    holds: Vec<std::ops::Range<f64>>,
+}
+
+impl<P, O: Operator<P>> Operator<P> for Holding<O> {
+    fn answer(&mut self, prompt: &Prompt, obs: &Observation, frame: &CameraFrame, plant: &P) -> Answer {
+        self.inner.answer(prompt, obs, frame, plant)
+    }
+    fn holds(&mut self, obs: &Observation) -> Option<String> {
+        self.holds
+            .iter()
+            .any(|h| h.contains(&obs.t_s))
+            .then(|| "STOP latched".to_string())
+    }
+    fn refused(&mut self, reason: &str) {
+        self.inner.refused(reason)
+    }
+}
+
+/// A STOP held before the selection and again mid-approach: while held the operator is not
+/// asked, every command is `Command::stop()` and the robot stays where it was; the task is not
+/// updated (the colour's 30 px jump at 1.5 s, seen only while held, halts nothing, where
+/// without the hold it halts the approach); let go, the approach goes on from where it was
+/// without a new selection.
+#[test]
+fn a_held_stop_keeps_the_robot_at_rest_and_the_task_resumes_where_it_was() {
+    let s = setting();
+    // Between the ticks, so that the 20 Hz readings (summed 0.05 s steps) fall clearly in or out.
+    let holds = vec![0.0..0.475, 0.975..1.975];
+    let held = |t: f64| holds.iter().any(|h| h.contains(&t));
+    let (task, _) = task_of(&s.model, Method::Thesis, SEED, 0.5);
+    let mut plant = plant(&s, square_jumping(s.goal_px, 30.0, vec![1.5]));
+    let mut operator = Holding {
+        inner: scripted(&s.model, 4),
+        holds: holds.clone(),
+    };
+    let (_, rows, task) = session(&s.model, task, &mut plant, &mut operator, 3.0);
+
+    let (at_rest, free): (Vec<&Row>, Vec<&Row>) = rows.iter().partition(|r| held(r.t_s));
+    assert_eq!(at_rest.len(), 9 + 20);
+    for r in &at_rest {
+        assert_eq!(r.step, Step::Held("STOP latched".into()));
+        assert_eq!(r.command, Command::stop());
+        assert_eq!(sent_at(&plant, r.t_s), Command::stop());
+    }
+    // Not asked while held: the first prompt came when the first hold was let go.
+    let asked = &operator.inner.prompts;
+    assert_eq!(asked.len(), 1, "{asked:?}");
+    assert!((asked[0].0 - 0.5).abs() < 1e-9);
+    // Mid-approach: moving before, at rest throughout (from the first held reading on, the
+    // readings do not change), moving again after.
+    let mid: Vec<&&Row> = at_rest.iter().filter(|r| r.t_s > 0.9).collect();
+    let before = free.iter().rfind(|r| r.t_s < 1.0).unwrap();
+    assert!(moving(&before.command));
+    for r in &mid[1..] {
+        assert_eq!((r.q, r.wheels), (mid[1].q, mid[1].wheels));
+    }
+    let after: Vec<&&Row> = free.iter().filter(|r| r.t_s > 1.9).collect();
+    assert!(after.iter().all(|r| r.step == Step::Updated && r.phase == Phase::Approach));
+    assert!(moving(&after[0].command), "{:?}", after[0].command);
+    assert_ne!(after[1].q, mid[1].q);
+    assert_eq!(phases(&task), [Phase::Approach]);
+    assert_eq!(operator.inner.inner.selections, 1);
+
+    // Without the hold the same frames halt the approach at the jump.
+    let (task, _) = task_of(&s.model, Method::Thesis, SEED, 0.5);
+    let mut plant = self::plant(&s, square_jumping(s.goal_px, 30.0, vec![1.5]));
+    let mut operator = scripted(&s.model, 4);
+    let (_, _, task) = session(&s.model, task, &mut plant, &mut operator, 1.6);
+    assert!(
+        matches!(phases(&task)[1], Phase::Halted(HaltReason::ErrantCentroid(_))),
+        "{:?}",
+        task.log()
+    );
+}
