@@ -107,8 +107,8 @@ fn draw(picture: Picture, t_s: f64) -> CameraFrame {
                     false,
                 ),
             };
-            let inside = (x - centre[0]).abs() < SQUARE_PX / 2.0
-                && (y - centre[1]).abs() < SQUARE_PX / 2.0;
+            let inside =
+                (x - centre[0]).abs() < SQUARE_PX / 2.0 && (y - centre[1]).abs() < SQUARE_PX / 2.0;
             let grey = texture(seed, x, y);
             if inside {
                 let r = 80.0 + 0.68 * grey;
@@ -136,12 +136,19 @@ type Scene = Box<dyn FnMut(f64, bool) -> Picture>;
 /// and the wheels; the paddles close at 5 cm/s down to `between_paddles_m` (nothing: 0).
 struct Bench {
     model: RobotModel,
+    /// The clock (s).
     t_s: f64,
+    /// Arm joint angles (rad).
     q: [f64; 7],
+    /// Wheel angles, left and right (rad).
     wheels: [f64; 2],
+    /// The paddles' opening (m).
     opening_m: f64,
+    /// The width of what is between the paddles (m; 0: nothing).
     between_paddles_m: f64,
+    /// How many IR sensors read (all 0 V: nothing in range).
     ir: usize,
+    /// What the camera shows; a frame with every reading.
     scene: Scene,
     /// The task is servoing to the pre-grasp standoff (told by [`StageTeller`]).
     standoff: bool,
@@ -224,11 +231,17 @@ impl Observer<BenchPlant> for StageTeller {
 /// One cycle as the session made it.
 #[derive(Debug, Clone)]
 struct Row {
+    /// The reading's time (s, bench clock).
     t_s: f64,
+    /// What the session did.
     step: Step,
+    /// The task's phase after the cycle.
     phase: Phase,
+    /// The cycle's command, before the Limiter.
     command: Command,
+    /// The arm's joint angles read (rad).
     q: [f64; 7],
+    /// The wheel angles read, left and right (rad).
     wheels: [f64; 2],
 }
 
@@ -266,7 +279,13 @@ struct Asked<O> {
 }
 
 impl<P, O: Operator<P>> Operator<P> for Asked<O> {
-    fn answer(&mut self, prompt: &Prompt, obs: &Observation, frame: &CameraFrame, plant: &P) -> Answer {
+    fn answer(
+        &mut self,
+        prompt: &Prompt,
+        obs: &Observation,
+        frame: &CameraFrame,
+        plant: &P,
+    ) -> Answer {
         self.prompts.push((obs.t_s, prompt.clone()));
         self.inner.answer(prompt, obs, frame, plant)
     }
@@ -464,13 +483,7 @@ fn trial(
         ..TrialOptions::standard(s.scenario.seed, CameraConfig::thesis(&k))
     };
     let (mut teller, mut tape) = (StageTeller, Tape::default());
-    let outcome = drive_with(
-        &s.model,
-        plant,
-        setup,
-        &opts,
-        &mut [&mut teller, &mut tape],
-    );
+    let outcome = drive_with(&s.model, plant, setup, &opts, &mut [&mut teller, &mut tape]);
     (outcome.report, tape.0)
 }
 
@@ -560,7 +573,9 @@ fn an_errant_centroid_stops_the_robot_at_once_and_a_new_selection_starts_a_fresh
     assert!((selected[1].t_s - halt.t_s - PERIOD_S).abs() < 1e-9);
 
     // The fresh approach tracks the goal and drives.
-    let (t_track, track) = task.latest_track().expect("no track after the re-selection");
+    let (t_track, track) = task
+        .latest_track()
+        .expect("no track after the re-selection");
     assert!(t_track > selected[1].t_s);
     assert!(
         (track.centroid_px[0] - s.goal_px[0]).abs() < 2.0,
@@ -613,10 +628,8 @@ fn a_grasp_that_never_matches_halts_with_no_features_and_the_operator_reselects(
     let (halt, _) = halt_cycle(&rows);
     assert_eq!(halt.command, Command::stop());
     assert_eq!(sent_at(&plant, halt.t_s), Command::stop());
-    assert!(operator
-        .prompts
-        .iter()
-        .any(|(_, p)| *p == Prompt::Reselect {
+    assert!(operator.prompts.iter().any(|(_, p)| *p
+        == Prompt::Reselect {
             reason: "NoFeatures".into()
         }));
     assert_eq!(operator.inner.selections, 2);
@@ -635,7 +648,12 @@ fn paddles_that_close_on_nothing_halt_with_missed_grasp_reported_as_a_drop() {
     let (report, rows) = trial(&s, task, &mut plant, 1, 60.0);
 
     assert!(!report.success);
-    assert_eq!(report.cause, Some(FailureCause::Dropped), "{}", report.detail);
+    assert_eq!(
+        report.cause,
+        Some(FailureCause::Dropped),
+        "{}",
+        report.detail
+    );
     assert_eq!(report.detail, "MissedGrasp");
     assert_eq!(report.selections, 1);
     assert_eq!(
@@ -683,12 +701,20 @@ fn paddles_that_close_on_the_goal_lift_it() {
 #[test]
 fn out_of_selections_the_scripted_operator_gives_up_and_the_trial_fails_with_the_last_halt() {
     let s = setting();
-    let mut plant = plant(&s, square_jumping(s.goal_px, 30.0, vec![1.0, 2.0, 3.0, 4.0]));
+    let mut plant = plant(
+        &s,
+        square_jumping(s.goal_px, 30.0, vec![1.0, 2.0, 3.0, 4.0]),
+    );
     let task = task_of(&s.model, Method::Thesis, SEED, 0.5);
     let (report, rows) = trial(&s, task, &mut plant, 3, 60.0);
 
     assert!(!report.success);
-    assert_eq!(report.cause, Some(FailureCause::TargetLost), "{}", report.detail);
+    assert_eq!(
+        report.cause,
+        Some(FailureCause::TargetLost),
+        "{}",
+        report.detail
+    );
     assert!(
         report.detail.starts_with("ErrantCentroid("),
         "{}",
@@ -728,7 +754,12 @@ fn out_of_selections_after_no_features_the_trial_fails_with_no_features() {
     let mut plant = plant(&s, at_the_goal());
     let task = task_of(&s.model, Method::Thesis, SEED + 4, 0.04);
     let (report, _) = trial(&s, task, &mut plant, 1, 60.0);
-    assert_eq!(report.cause, Some(FailureCause::NoFeatures), "{}", report.detail);
+    assert_eq!(
+        report.cause,
+        Some(FailureCause::NoFeatures),
+        "{}",
+        report.detail
+    );
     assert_eq!(report.detail, "NoFeatures");
     assert_eq!(report_phases(&report), ["approach", "grasp", "halted"]);
 }
@@ -814,7 +845,13 @@ struct Holding<O> {
 }
 
 impl<P, O: Operator<P>> Operator<P> for Holding<O> {
-    fn answer(&mut self, prompt: &Prompt, obs: &Observation, frame: &CameraFrame, plant: &P) -> Answer {
+    fn answer(
+        &mut self,
+        prompt: &Prompt,
+        obs: &Observation,
+        frame: &CameraFrame,
+        plant: &P,
+    ) -> Answer {
         self.inner.answer(prompt, obs, frame, plant)
     }
     fn holds(&mut self, obs: &Observation) -> Option<String> {
@@ -867,7 +904,9 @@ fn a_held_stop_keeps_the_robot_at_rest_and_the_task_resumes_where_it_was() {
         assert_eq!((r.q, r.wheels), (mid[1].q, mid[1].wheels));
     }
     let after: Vec<&&Row> = free.iter().filter(|r| r.t_s > 1.9).collect();
-    assert!(after.iter().all(|r| r.step == Step::Updated && r.phase == Phase::Approach));
+    assert!(after
+        .iter()
+        .all(|r| r.step == Step::Updated && r.phase == Phase::Approach));
     assert!(moving(&after[0].command), "{:?}", after[0].command);
     assert_ne!(after[1].q, mid[1].q);
     assert_eq!(phases(&task), [Phase::Approach]);
@@ -879,8 +918,70 @@ fn a_held_stop_keeps_the_robot_at_rest_and_the_task_resumes_where_it_was() {
     let mut operator = scripted(&s.model, 4);
     let (_, _, task) = session(&s.model, task, &mut plant, &mut operator, 1.6);
     assert!(
-        matches!(phases(&task)[1], Phase::Halted(HaltReason::ErrantCentroid(_))),
+        matches!(
+            phases(&task)[1],
+            Phase::Halted(HaltReason::ErrantCentroid(_))
+        ),
         "{:?}",
         task.log()
     );
+}
+
+/// The generalized method does not halt for want of features: after 1 s without SIFT matches
+/// it servoes on the CamShift region instead (here it holds, open, with nothing in the IR's
+/// range), well past the thesis's 2 s; the region servo halts when CamShift loses the goal
+/// (the colour's jump at 3.5 s), and the operator selects again.
+#[test]
+fn the_generalized_grasp_falls_back_to_the_region_instead_of_no_features_and_halts_when_it_loses_it(
+) {
+    let s = setting();
+    let mut scene = at_the_goal();
+    let mut plant = plant(
+        &s,
+        Box::new(move |t, standoff| match scene(t, standoff) {
+            Picture::Goal { .. } if (t - 3.5).abs() < PERIOD_S / 2.0 => {
+                Picture::Square([f64::from(W) / 2.0 + 30.0, f64::from(H) / 2.0])
+            }
+            p => p,
+        }),
+    );
+    let (mut task, _) = task_of(&s.model, Method::Generalized, SEED + 4, 0.04);
+    // Selected and handed to the grasp at the start (the generalized approach hands over only
+    // once the IR agrees, and nothing is in the bench's IR range).
+    let first = draw(goal_view(GRASP_DEPTH_M / (GRASP_DEPTH_M + STANDOFF_M)), 0.0);
+    task.select(&first, (f64::from(W) / 2.0, f64::from(H) / 2.0))
+        .unwrap();
+    task.begin_grasp(0.0);
+    let mut operator = scripted(&s.model, 4);
+    let (_, rows, task) = session(&s.model, task, &mut plant, &mut operator, 3.6);
+    let log = phases(&task);
+    assert_eq!(log[..2], [Phase::Approach, Phase::Grasp], "{log:?}");
+    let Phase::Halted(HaltReason::TargetLost(reason)) = &log[2] else {
+        panic!("{log:?}");
+    };
+    assert!(reason.starts_with("region grasp: "), "{reason}");
+    assert!((task.log()[2].t_s - 3.5).abs() < 1e-9);
+    let grasping: Vec<&Row> = rows
+        .iter()
+        .filter(|r| r.t_s > task.log()[1].t_s && r.t_s < 3.5 - 1e-9)
+        .collect();
+    assert!(grasping.last().unwrap().t_s - task.log()[1].t_s > 3.0);
+    assert!(grasping
+        .iter()
+        .all(|r| r.phase == Phase::Grasp && r.command.gripper == GripperCommand::Open));
+    // SIFT wants a frame every 0.2 s only; the region servo every frame, from 1 s on.
+    let wants = |from: f64, to: f64| -> Vec<bool> {
+        grasping
+            .iter()
+            .filter(|r| (from..to).contains(&r.t_s))
+            .map(|r| r.command.camera_wanted)
+            .collect()
+    };
+    assert!(wants(0.0, 0.95).contains(&false));
+    assert!(!wants(1.1, 3.5).contains(&false));
+    let (halt, _) = halt_cycle(&rows);
+    assert_eq!(halt.command, Command::stop());
+    assert_eq!(log.len(), 4, "{log:?}");
+    assert_eq!(log[3], Phase::Approach);
+    assert_eq!(operator.inner.selections, 1);
 }
