@@ -324,6 +324,8 @@ fn setting() -> Setting {
         &at.translation.vector.into(),
     )
     .unwrap();
+    // The goal views are drawn about the image centre.
+    assert!((u - f64::from(W) / 2.0).abs() < 0.5 && (v - f64::from(H) / 2.0).abs() < 0.5);
     Setting {
         model,
         scenario,
@@ -331,9 +333,10 @@ fn setting() -> Setting {
     }
 }
 
+/// A scenario whose goal, a 7 x 7 x 12 cm box, stands with its bottom's centre at
+/// `bottom_centre` (world, m), on a pedestal when above the floor.
 fn scenario_with_box_at(bottom_centre: [f64; 3]) -> Scenario {
     let [x, y, z] = bottom_centre;
-    // A pedestal under a box above the floor.
     let pedestal = if z > 0.0 {
         format!(
             "[[obstacles]]\nid = \"pedestal\"\ncenter_m = [{x}, {y}, {}]\nsize_m = [0.06, 0.06, {z}]\n",
@@ -383,9 +386,9 @@ fn plant(s: &Setting, scene: Scene) -> BenchPlant {
 }
 
 /// The task of `method` whose goal image shows the texture of `goal_seed` (the scene's is
-/// [`SEED`]) and whose goal looks `goal_width_m` wide and tall (so that the red square puts it
-/// `goal_width_m / SQUARE_PX * fx` away: 0.04 m is within grasping distance, 0.5 m about 2.5 m
-/// off).
+/// [`SEED`]) and whose goal looks `goal_width_m` wide and tall, so that the red square puts it
+/// about `fx * goal_width_m / SQUARE_PX` away (fx = 300 px at 320 x 240): 0.04 m is within the
+/// 0.3 m grasp distance, 0.5 m about 2.5 m off.
 fn task_of(
     model: &RobotModel,
     method: Method,
