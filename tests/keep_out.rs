@@ -105,13 +105,13 @@ impl World for SimBackend {
 /// The robot as the runner wraps it, or behind the Limiter alone (`WMRA_TEST_BARE_LIMITER`).
 enum Robot<B: Backend> {
     Guarded(Box<Limiter<KeepOut<B>>>),
-    Bare(Limiter<B>),
+    Bare(Box<Limiter<B>>),
 }
 
 impl<B: Backend + World> Robot<B> {
     fn new(inner: B) -> Self {
         if std::env::var_os("WMRA_TEST_BARE_LIMITER").is_some() {
-            Robot::Bare(Limiter::new(inner, LimiterConfig::default()))
+            Robot::Bare(Box::new(Limiter::new(inner, LimiterConfig::default())))
         } else {
             let k = KeepOut::new(inner, KeepOutConfig::default()).unwrap();
             Robot::Guarded(Box::new(Limiter::new(k, LimiterConfig::default())))

@@ -336,9 +336,7 @@ pub fn run_thread(
     command: &mut dyn FnMut(&str) -> Result<(), DmcError>,
 ) -> Option<DmcError> {
     for _ in 0..LINES_PER_INSTANT {
-        let Some(mut thread) = dmc.threads[t] else {
-            return None;
-        };
+        let mut thread = dmc.threads[t]?;
         match thread.wait {
             Wait::Until(at) if at > now_s => return None,
             Wait::MotionComplete if moving() => return None,

@@ -202,7 +202,10 @@ fn narrow(d: &mut Divergence, a: &[TickHashes], b: &[TickHashes]) {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::record::fingerprint::{PhaseFingerprint, StreamHashes, FINGERPRINT_HASH};
+    use crate::backend::Observation;
+    use crate::record::fingerprint::{
+        synthetic_run, PhaseFingerprint, StreamHashes, FINGERPRINT_HASH,
+    };
 
     fn hashes(tag: &str) -> StreamHashes {
         let h = |s: &str| format!("{s}-{tag}");
@@ -361,5 +364,80 @@ mod tests {
         .unwrap();
         assert_eq!(d.phase.0, 1);
         assert!(d.note.unwrap().contains("run B ends"));
+    }
+
+    #[test]
+    fn one_flipped_bit_of_one_reading_is_named_with_its_tick() {
+        let flip = |k: u64, obs: &mut Observation| {
+            if k == 17 {
+                obs.ir_volts[1] = f64::from_bits(obs.ir_volts[1].to_bits() ^ 1);
+            }
+        };
+        let (a, rows_a) = synthetic_run(40, Some(1), |_, _| {});
+        let (b, rows_b) = synthetic_run(40, Some(1), flip);
+        // The IR stream of the approach differs, and nothing else.
+        assert_eq!(a.phases[0], b.phases[0]);
+        assert_eq!(
+            a.phases[1].hashes.differing(&b.phases[1].hashes),
+            [Stream::Ir]
+        );
+        let d = first_divergence(
+            RunPrint {
+                fingerprint: &a,
+                rows: &rows_a,
+            },
+            RunPrint {
+                fingerprint: &b,
+                rows: &rows_b,
+            },
+        )
+        .unwrap();
+        assert_eq!((d.from_tick, d.at_tick), (17, Some(17)));
+        assert_eq!(d.streams, [Stream::Ir]);
+        assert_eq!(d.phase, (1, "approach".to_string()));
+        // One pixel's lowest bit in one frame: the camera, at that frame's tick.
+        let pixel = |k: u64, obs: &mut Observation| {
+            if let (21, Some(f)) = (k, obs.camera.as_mut()) {
+                f.rgb[5] ^= 1;
+            }
+        };
+        let (c, rows_c) = synthetic_run(40, Some(1), pixel);
+        let d = first_divergence(
+            RunPrint {
+                fingerprint: &a,
+                rows: &rows_a,
+            },
+            RunPrint {
+                fingerprint: &c,
+                rows: &rows_c,
+            },
+        )
+        .unwrap();
+        assert_eq!((d.at_tick, d.stream()), (Some(21), Some(Stream::Camera)));
+    }
+
+    #[test]
+    fn a_reading_that_changes_the_command_names_the_reading_first() {
+        // ir_volts[0] feeds the command: both differ at the tick, the reading is named first.
+        let nudge = |k: u64, obs: &mut Observation| {
+            if k == 30 {
+                obs.ir_volts[0] += 1e-12;
+            }
+        };
+        let (a, rows_a) = synthetic_run(40, Some(1), |_, _| {});
+        let (b, rows_b) = synthetic_run(40, Some(1), nudge);
+        let d = first_divergence(
+            RunPrint {
+                fingerprint: &a,
+                rows: &rows_a,
+            },
+            RunPrint {
+                fingerprint: &b,
+                rows: &rows_b,
+            },
+        )
+        .unwrap();
+        assert_eq!(d.at_tick, Some(30));
+        assert_eq!(d.streams, [Stream::Ir, Stream::Commands]);
     }
 }

@@ -442,53 +442,52 @@ impl<P: ?Sized> Observer<P> for Fingerprinter {
 }
 
 #[cfg(test)]
+/// For tests: a run of `n` ticks (the first 3 awaiting the selection, then approaching), with
+/// `perturb` applied to each tick's observation.
+pub(super) fn synthetic_run(
+    n: u64,
+    every: Option<u64>,
+    perturb: impl Fn(u64, &mut Observation),
+) -> (Fingerprint, Vec<TickHashes>) {
+    let mut f = Fingerprinter::new(every, None);
+    for k in 0..n {
+        let t = k as f64 * 0.05;
+        let mut obs = Observation {
+            t_s: t,
+            arm_q_rad: [0.1 * t; crate::model::ARM_DOF],
+            wheel_angles_rad: [t, -t],
+            gripper_opening_m: 0.08,
+            ir_volts: vec![0.4 + 0.01 * t, 1.2],
+            camera: (k % 3 == 0).then(|| CameraFrame {
+                t_s: t,
+                width_px: 4,
+                height_px: 2,
+                rgb: (0..24).map(|i| (i as u64 + k) as u8).collect(),
+            }),
+            stereo: None,
+        };
+        perturb(k, &mut obs);
+        f.observed(&obs, if k < 3 { "await_selection" } else { "approach" });
+        let (step, command) = if k == 2 {
+            (Step::Selected((160.0, 120.0)), Command::stop())
+        } else {
+            let mut c = Command::stop();
+            c.chair_v_m_s = obs.ir_volts[0];
+            (Step::Updated, c)
+        };
+        f.cycled(&step, &command);
+    }
+    f.finish(false)
+}
+
+#[cfg(test)]
 mod tests {
     use super::*;
-    use crate::model::ARM_DOF;
-    use crate::record::{first_divergence, RunPrint};
-
-    /// A run of `n` ticks (the first 3 awaiting the selection, then approaching), with
-    /// `perturb` applied to each tick's observation.
-    fn run(
-        n: u64,
-        every: Option<u64>,
-        perturb: impl Fn(u64, &mut Observation),
-    ) -> (Fingerprint, Vec<TickHashes>) {
-        let mut f = Fingerprinter::new(every, None);
-        for k in 0..n {
-            let t = k as f64 * 0.05;
-            let mut obs = Observation {
-                t_s: t,
-                arm_q_rad: [0.1 * t; ARM_DOF],
-                wheel_angles_rad: [t, -t],
-                gripper_opening_m: 0.08,
-                ir_volts: vec![0.4 + 0.01 * t, 1.2],
-                camera: (k % 3 == 0).then(|| CameraFrame {
-                    t_s: t,
-                    width_px: 4,
-                    height_px: 2,
-                    rgb: (0..24).map(|i| (i as u64 + k) as u8).collect(),
-                }),
-                stereo: None,
-            };
-            perturb(k, &mut obs);
-            f.observed(&obs, if k < 3 { "await_selection" } else { "approach" });
-            let (step, command) = if k == 2 {
-                (Step::Selected((160.0, 120.0)), Command::stop())
-            } else {
-                let mut c = Command::stop();
-                c.chair_v_m_s = obs.ir_volts[0];
-                (Step::Updated, c)
-            };
-            f.cycled(&step, &command);
-        }
-        f.finish(false)
-    }
 
     #[test]
     fn the_same_streams_give_the_same_fingerprint_and_phases_split_it() {
-        let (a, rows) = run(40, Some(10), |_, _| {});
-        let (b, _) = run(40, None, |_, _| {});
+        let (a, rows) = synthetic_run(40, Some(10), |_, _| {});
+        let (b, _) = synthetic_run(40, None, |_, _| {});
         assert_eq!(a, b);
         assert_eq!(a.ticks, 40);
         let phases: Vec<_> = a
@@ -505,80 +504,5 @@ mod tests {
         let h = &a.phases[1].hashes;
         assert_eq!(h.camera.len(), 16);
         assert_ne!(h.camera, h.ir);
-    }
-
-    #[test]
-    fn one_flipped_bit_of_one_reading_is_named_with_its_tick() {
-        let flip = |k: u64, obs: &mut Observation| {
-            if k == 17 {
-                obs.ir_volts[1] = f64::from_bits(obs.ir_volts[1].to_bits() ^ 1);
-            }
-        };
-        let (a, rows_a) = run(40, Some(1), |_, _| {});
-        let (b, rows_b) = run(40, Some(1), flip);
-        // The IR stream of the approach differs, and nothing else.
-        assert_eq!(a.phases[0], b.phases[0]);
-        assert_eq!(
-            a.phases[1].hashes.differing(&b.phases[1].hashes),
-            [Stream::Ir]
-        );
-        let d = first_divergence(
-            RunPrint {
-                fingerprint: &a,
-                rows: &rows_a,
-            },
-            RunPrint {
-                fingerprint: &b,
-                rows: &rows_b,
-            },
-        )
-        .unwrap();
-        assert_eq!((d.from_tick, d.at_tick), (17, Some(17)));
-        assert_eq!(d.streams, [Stream::Ir]);
-        assert_eq!(d.phase, (1, "approach".to_string()));
-        // One pixel's lowest bit in one frame: the camera, at that frame's tick.
-        let pixel = |k: u64, obs: &mut Observation| {
-            if let (21, Some(f)) = (k, obs.camera.as_mut()) {
-                f.rgb[5] ^= 1;
-            }
-        };
-        let (c, rows_c) = run(40, Some(1), pixel);
-        let d = first_divergence(
-            RunPrint {
-                fingerprint: &a,
-                rows: &rows_a,
-            },
-            RunPrint {
-                fingerprint: &c,
-                rows: &rows_c,
-            },
-        )
-        .unwrap();
-        assert_eq!((d.at_tick, d.stream()), (Some(21), Some(Stream::Camera)));
-    }
-
-    #[test]
-    fn a_reading_that_changes_the_command_names_the_reading_first() {
-        // ir_volts[0] feeds the command: both differ at the tick, the reading is named first.
-        let nudge = |k: u64, obs: &mut Observation| {
-            if k == 30 {
-                obs.ir_volts[0] += 1e-12;
-            }
-        };
-        let (a, rows_a) = run(40, Some(1), |_, _| {});
-        let (b, rows_b) = run(40, Some(1), nudge);
-        let d = first_divergence(
-            RunPrint {
-                fingerprint: &a,
-                rows: &rows_a,
-            },
-            RunPrint {
-                fingerprint: &b,
-                rows: &rows_b,
-            },
-        )
-        .unwrap();
-        assert_eq!(d.at_tick, Some(30));
-        assert_eq!(d.streams, [Stream::Ir, Stream::Commands]);
     }
 }
