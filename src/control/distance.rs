@@ -25,9 +25,11 @@ const SMOOTHING: f64 = 0.5;
 /// The grasp may begin only while the apparent-size cue reads no farther than this (m). It is
 /// loose because the cue reads far when CamShift tracks only part of the face (the background-
 /// weighted histogram drops the label's colours that the scene shares: the shelf's crackers read
-/// 0.65 m with the IR at 0.28 m), and tight enough that an IR beam on something near while the
-/// goal is metres away cannot start the grasp.
-pub const TRUSTED_FAR_M: f64 = 1.0;
+/// 0.65 m with the IR at 0.28 m; a generated goal's track read 1.02 m with the IR at 0.35 m and
+/// the approach stood there until the cues-apart halt), and tight enough that an IR beam on
+/// something near while the goal is metres away cannot start the grasp. Generated seeds 1-40:
+/// 5/40 at 1.0 m, 12/40 at 1.6 m (lost tracks 13 -> 6).
+pub const TRUSTED_FAR_M: f64 = 1.6;
 
 /// Running distance estimate (m).
 #[derive(Debug, Clone)]

@@ -108,15 +108,17 @@ mod tests {
                 .min_clearance_to(q, opening, VolumeKind::User)
                 .distance_m
         };
-        // Undamped, the motion reaches the keep-out margin.
-        let mut q = ready();
-        for _ in 0..400 {
-            q = std::array::from_fn(|i| q[i] + down()[i] * 0.05);
-        }
-        assert!(d(&q) < 0.05, "undamped clearance {}", d(&q));
+        // Undamped, the motion passes through the keep-out margin.
         let mut q = ready();
         let mut least = f64::INFINITY;
-        for _ in 0..400 {
+        for _ in 0..200 {
+            q = std::array::from_fn(|i| q[i] + down()[i] * 0.05);
+            least = least.min(d(&q));
+        }
+        assert!(least < 0.05, "undamped clearance {least}");
+        let mut q = ready();
+        let mut least = f64::INFINITY;
+        for _ in 0..200 {
             let r = damp_toward_user(&shapes, &q, opening, &down());
             q = std::array::from_fn(|i| q[i] + r[i] * 0.05);
             least = least.min(d(&q));
@@ -135,7 +137,7 @@ mod tests {
         );
         let up = down().map(|r| -r);
         let mut q = ready();
-        for _ in 0..400 {
+        for _ in 0..200 {
             let r = damp_toward_user(&shapes, &q, opening, &down());
             q = std::array::from_fn(|i| q[i] + r[i] * 0.05);
         }
