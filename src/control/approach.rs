@@ -25,11 +25,6 @@ const BAND_WHOLE_M: f64 = 2.0;
 /// at its start height, 8 cm below a 0.84 m table's top, and the paddles met the table's edge
 /// (generated scenes: no goal on a support 0.8-1.0 m high was grasped, 0 of 11).
 const BAND_CLOSED_M: f64 = 1.2;
-/// Camera-to-goal distance (m) within which the forward speed waits on the grasp height
-/// (`height_gate`) ...
-const HEIGHT_GATE_M: f64 = 1.0;
-/// ... stopping at this height error (m).
-const HEIGHT_TOLERANCE_M: f64 = 0.06;
 /// Largest arm weight while the potential field steers the chair away from the goal.
 const AVOIDANCE_ARM_WEIGHT: f64 = 1.0;
 /// While the potential field steers the chair away from the goal, the arm keeps the camera at
@@ -318,19 +313,6 @@ fn vertical_centring(
     }
 }
 
-/// The factor (0..=1) on the forward speed that holds the tool back while it is off the grasp
-/// height near the goal: 1 farther than `HEIGHT_GATE_M`; nearer, falling linearly to 0 as the
-/// height error (the goal row `v` off `v_target`, px, at `z` m: `(v - v_target) / fy * z`)
-/// grows to `HEIGHT_TOLERANCE_M`. A start 0.35 m before a shelf with the tool 9 cm below the
-/// grasp height drove the paddles into the shelf's board.
-fn height_gate(k: &CameraIntrinsics, v: f64, v_target: f64, z: f64) -> f64 {
-    if z > HEIGHT_GATE_M {
-        return 1.0;
-    }
-    let error_m = ((v - v_target) / k.fy_px * z).abs();
-    (1.0 - error_m / HEIGHT_TOLERANCE_M).clamp(0.0, 1.0)
-}
-
 /// One approach cycle; `None` if the model has no eye-in-hand camera on the last arm link.
 pub fn approach_step(
     model: &RobotModel,
@@ -403,13 +385,7 @@ pub fn approach_step(
     // ignores them: the chair is held).
     let v_target =
         centroid_row_for_grasp_height(k, -cam_in_tool.translation.y, input.goal_height_m, z);
-    let height_gate = if input.hold_grasp_height {
-        height_gate(k, v, v_target, z)
-    } else {
-        1.0
-    };
-    let distance_speed =
-        (p.k_distance * (z - p.grasp_distance_m)).clamp(0.0, p.max_speed_m_s) * height_gate;
+    let distance_speed = (p.k_distance * (z - p.grasp_distance_m)).clamp(0.0, p.max_speed_m_s);
     let speed = distance_speed * chosen_clearance.min(ahead);
     let vertical = vertical_centring(
         k,
@@ -532,19 +508,6 @@ mod tests {
             cy_px: 120.0,
             rate_hz: 20.0,
         }
-    }
-
-    #[test]
-    fn a_start_below_a_shelf_board_waits_for_the_grasp_height_before_it_advances() {
-        let k = qvga();
-        // 0.35 m from the goal, the goal row 80 px above its target: the tool is 9 cm low.
-        assert_eq!(height_gate(&k, 100.0, 180.0, 0.35), 0.0);
-        // Half the tolerance off: half the speed.
-        let half = 0.5 * HEIGHT_TOLERANCE_M * k.fy_px / 0.35;
-        assert!((height_gate(&k, 180.0 - half, 180.0, 0.35) - 0.5).abs() < 1e-9);
-        // On the grasp height, or still far away: full speed.
-        assert_eq!(height_gate(&k, 180.0, 180.0, 0.35), 1.0);
-        assert_eq!(height_gate(&k, 100.0, 180.0, HEIGHT_GATE_M + 0.1), 1.0);
     }
 
     #[test]
