@@ -281,10 +281,10 @@ impl TaskMachine {
                 *rate += a;
             }
         }
-        if matches!(
-            self.phase,
-            Phase::Approach | Phase::Grasp | Phase::Lift | Phase::Deliver
-        ) {
+        // Not in the delivery: its target lies near the torso, and damped there the delivery
+        // stalled for 55 s while the held cereal box, longer than the box the controller
+        // models, crept into the user (shipped kitchen, 1 of 30).
+        if matches!(self.phase, Phase::Approach | Phase::Grasp | Phase::Lift) {
             if let Some(shapes) = self.keep_clear.as_ref() {
                 command.arm_rates_rad_s = damp_toward_user(
                     shapes,
