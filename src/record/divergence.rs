@@ -207,6 +207,11 @@ mod tests {
         synthetic_run, PhaseFingerprint, StreamHashes, FINGERPRINT_HASH,
     };
 
+    /// A run's fingerprint with its tick rows.
+    fn run_print<'a>(fingerprint: &'a Fingerprint, rows: &'a [TickHashes]) -> RunPrint<'a> {
+        RunPrint { fingerprint, rows }
+    }
+
     fn hashes(tag: &str) -> StreamHashes {
         let h = |s: &str| format!("{s}-{tag}");
         StreamHashes {
@@ -252,10 +257,7 @@ mod tests {
     #[test]
     fn identical_prints_do_not_differ() {
         let f = print(&[("await_selection", 0, 3), ("approach", 3, 100)]);
-        let run = RunPrint {
-            fingerprint: &f,
-            rows: &[],
-        };
+        let run = run_print(&f, &[]);
         assert_eq!(first_divergence(run, run), None);
     }
 
@@ -265,18 +267,8 @@ mod tests {
         let mut b = a.clone();
         b.phases[1].hashes.ir = "other".into();
         b.phases[1].hashes.commands = "other".into();
-        let none = RunPrint {
-            fingerprint: &a,
-            rows: &[],
-        };
-        let d = first_divergence(
-            none,
-            RunPrint {
-                fingerprint: &b,
-                rows: &[],
-            },
-        )
-        .unwrap();
+        let none = run_print(&a, &[]);
+        let d = first_divergence(none, run_print(&b, &[])).unwrap();
         assert_eq!(d.phase, (1, "approach".to_string()));
         assert_eq!((d.from_tick, d.at_tick), (3, None));
         assert_eq!(d.streams, vec![Stream::Ir, Stream::Commands]);
@@ -294,34 +286,14 @@ mod tests {
         for r in rows_b.iter_mut().skip(42) {
             r.hashes.camera = format!("c-{}", r.tick);
         }
-        let d = first_divergence(
-            RunPrint {
-                fingerprint: &a,
-                rows: &rows_a,
-            },
-            RunPrint {
-                fingerprint: &b,
-                rows: &rows_b,
-            },
-        )
-        .unwrap();
+        let d = first_divergence(run_print(&a, &rows_a), run_print(&b, &rows_b)).unwrap();
         assert_eq!((d.from_tick, d.at_tick), (42, Some(42)));
         assert_eq!(d.streams, vec![Stream::Camera]);
         assert!(d.to_string().contains("at tick 42"), "{d}");
         // Rows every 10 ticks: between 41 and 50.
         let every = |r: &Vec<TickHashes>| r.iter().step_by(10).cloned().collect::<Vec<_>>();
         let (ea, eb) = (every(&rows_a), every(&rows_b));
-        let d = first_divergence(
-            RunPrint {
-                fingerprint: &a,
-                rows: &ea,
-            },
-            RunPrint {
-                fingerprint: &b,
-                rows: &eb,
-            },
-        )
-        .unwrap();
+        let d = first_divergence(run_print(&a, &ea), run_print(&b, &eb)).unwrap();
         assert_eq!((d.from_tick, d.at_tick), (41, Some(50)));
         assert!(d.to_string().contains("between tick 41 and tick 50"), "{d}");
     }
@@ -332,10 +304,7 @@ mod tests {
         let mut b = a.clone();
         b.goal_image = Some("other".into());
         b.deterministic = true;
-        let run = |f| RunPrint {
-            fingerprint: f,
-            rows: &[],
-        };
+        let run = |f| run_print(f, &[]);
         let d = first_divergence(run(&a), run(&b)).unwrap();
         assert!(d.goal_image_differs);
         let text = d.to_string();
@@ -351,17 +320,7 @@ mod tests {
     fn a_shorter_run_is_named() {
         let a = print(&[("await_selection", 0, 3), ("approach", 3, 100)]);
         let b = print(&[("await_selection", 0, 3)]);
-        let d = first_divergence(
-            RunPrint {
-                fingerprint: &a,
-                rows: &[],
-            },
-            RunPrint {
-                fingerprint: &b,
-                rows: &[],
-            },
-        )
-        .unwrap();
+        let d = first_divergence(run_print(&a, &[]), run_print(&b, &[])).unwrap();
         assert_eq!(d.phase.0, 1);
         assert!(d.note.unwrap().contains("run B ends"));
     }
@@ -381,17 +340,7 @@ mod tests {
             a.phases[1].hashes.differing(&b.phases[1].hashes),
             [Stream::Ir]
         );
-        let d = first_divergence(
-            RunPrint {
-                fingerprint: &a,
-                rows: &rows_a,
-            },
-            RunPrint {
-                fingerprint: &b,
-                rows: &rows_b,
-            },
-        )
-        .unwrap();
+        let d = first_divergence(run_print(&a, &rows_a), run_print(&b, &rows_b)).unwrap();
         assert_eq!((d.from_tick, d.at_tick), (17, Some(17)));
         assert_eq!(d.streams, [Stream::Ir]);
         assert_eq!(d.phase, (1, "approach".to_string()));
@@ -402,17 +351,7 @@ mod tests {
             }
         };
         let (c, rows_c) = synthetic_run(40, Some(1), pixel);
-        let d = first_divergence(
-            RunPrint {
-                fingerprint: &a,
-                rows: &rows_a,
-            },
-            RunPrint {
-                fingerprint: &c,
-                rows: &rows_c,
-            },
-        )
-        .unwrap();
+        let d = first_divergence(run_print(&a, &rows_a), run_print(&c, &rows_c)).unwrap();
         assert_eq!((d.at_tick, d.stream()), (Some(21), Some(Stream::Camera)));
     }
 
@@ -426,17 +365,7 @@ mod tests {
         };
         let (a, rows_a) = synthetic_run(40, Some(1), |_, _| {});
         let (b, rows_b) = synthetic_run(40, Some(1), nudge);
-        let d = first_divergence(
-            RunPrint {
-                fingerprint: &a,
-                rows: &rows_a,
-            },
-            RunPrint {
-                fingerprint: &b,
-                rows: &rows_b,
-            },
-        )
-        .unwrap();
+        let d = first_divergence(run_print(&a, &rows_a), run_print(&b, &rows_b)).unwrap();
         assert_eq!(d.at_tick, Some(30));
         assert_eq!(d.streams, [Stream::Ir, Stream::Commands]);
     }

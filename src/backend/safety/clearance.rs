@@ -155,13 +155,9 @@ impl KeepOutShapes {
         activation_m: f64,
         kind: VolumeKind,
     ) -> f64 {
-        let mut d = Vec::new();
-        self.pair_distances(&self.pose_arm(q, opening_m), activation_m, &mut d);
-        self.pairs()
+        self.clearances_to(q, opening_m, kind, activation_m)
             .into_iter()
-            .zip(d)
-            .filter(|((_, v), _)| self.volumes[*v].kind == kind)
-            .map(|(_, x)| (activation_m - x).max(0.0).powi(2))
+            .map(|x| (activation_m - x).max(0.0).powi(2))
             .sum()
     }
 
