@@ -2,15 +2,15 @@
 //! arm strikes straight at the user's lap, torso and head from several poses are stopped
 //! before contact (ground truth, `SimWorld`) with at least 1 cm to spare; the stop is latched
 //! until the operator releases it; after release backing out is allowed and approaching is
-//! not; a NaN joint reading stops the robot, named; a held object is kept out too; and the
-//! default trial still succeeds with it.
+//! not; a NaN joint reading stops the robot, named; a held object, inferred from the measured
+//! paddle opening, is kept out too; and the default trial still succeeds with it.
 //!
 //! To see these tests fail, run them with `WMRA_TEST_BARE_LIMITER=1`: the robot is then driven
 //! behind the Limiter alone (the monitor itself has no off switch).
 
 use std::path::Path;
 
-use nalgebra::{Isometry3, SMatrix};
+use nalgebra::SMatrix;
 use wmra::backend::safety::{
     min_clearance, HeldObject, KeepOut, KeepOutConfig, KeepOutShapes, SafetyStop, VolumeKind,
 };
@@ -519,44 +519,136 @@ fn a_nan_joint_reading_stops_the_robot_naming_the_joint() {
     assert_ne!(robot.world().arm_q(), q, "released, the arm moves again");
 }
 
-#[test]
-fn a_held_object_is_kept_out_of_the_user_too() {
+/// What a strike with the goal in the gripper (or dropped first) ended with.
+#[derive(Debug)]
+struct GoalStrike {
+    /// The paddle opening the strike started at (m, measured).
+    opening_m: f64,
+    /// The payload the monitor assumed when the strike started.
+    payload: Option<String>,
+    /// The stop, if any, and at which tick.
+    stop: Option<(SafetyStop, usize)>,
+    /// Ground truth: the goal's nearest approach to the user (m).
+    goal_min_m: f64,
+    /// Ground truth: anything that touched the user (an arm link, or the goal).
+    contacts: Vec<(String, String)>,
+}
+
+/// The default kitchen trial, its monitor configured by `config`, until the goal is lifted
+/// (the first deliver cycle); then, inside that cycle (the controller no longer drives), the
+/// paddles are opened for 1.5 s when `drop_first` (the goal falls), and the wrist's
+/// `arm_joint_5` is turned at its negative rate limit for up to 20 s, 1 s more after a stop,
+/// pushing on: the wrist swings the goal, hanging below the tool, down into the user's lap
+/// while the arm's own shapes stay 8 cm or more from the user.
+fn strike_with_the_goal(drop_first: bool, config: KeepOutConfig) -> GoalStrike {
     let m = model();
-    // A 20 x 30 x 20 cm bag hanging from the gripper by its handle, 10 to 40 cm below the
-    // tool point (the tool's y axis points down in the start pose).
-    let held = HeldObject::cuboid(
-        "bag",
-        [0.2, 0.3, 0.2],
-        Isometry3::translation(0.0, 0.25, 0.0),
-    );
-    let mut rest = Vec::new();
-    for with_bag in [false, true] {
-        let mut robot = Robot::new(sim_at(START));
-        if with_bag {
-            robot.keep_out().hold(held.clone());
-            assert_eq!(robot.keep_out().shapes().held(), Some("bag"));
+    let (mut plant, setup, opts) = kitchen_trial_with(&m, config);
+    let goal = setup.goal.id.clone();
+    let mut out = None;
+    drive_observed(&m, &mut plant, setup, &opts, |plant, phase, _| {
+        if *phase != Phase::Deliver || out.is_some() {
+            return;
         }
-        let mut stop = None;
-        for _ in 0..400 {
-            let obs = robot.read().unwrap();
-            if let Err(BackendError::Safety(s)) =
-                robot.write(&moving(toward(&m, &obs.arm_q_rad, Striker::Tool, LAP)))
-            {
-                stop = Some(s);
+        let gripper = if drop_first {
+            GripperCommand::Open
+        } else {
+            GripperCommand::Close
+        };
+        for _ in 0..30 {
+            plant.robot().read().unwrap();
+            let c = Command {
+                gripper,
+                ..Command::stop()
+            };
+            plant.robot().write(&c).unwrap();
+        }
+        let mut s = GoalStrike {
+            opening_m: plant.robot().read().unwrap().gripper_opening_m,
+            payload: plant.robot().inner().shapes().held().map(str::to_string),
+            stop: None,
+            goal_min_m: f64::INFINITY,
+            contacts: Vec::new(),
+        };
+        let mut rates = [0.0; ARM_DOF];
+        rates[4] = -MAX_RATE;
+        for tick in 0..400 {
+            plant.robot().read().unwrap();
+            let c = Command {
+                gripper,
+                ..moving(rates)
+            };
+            match plant.robot().write(&c) {
+                Ok(()) => {}
+                Err(BackendError::Safety(stop)) => {
+                    s.stop.get_or_insert((stop, tick));
+                }
+                Err(e) => panic!("{e}"),
+            }
+            plant.with_world(|w| {
+                s.goal_min_m = s.goal_min_m.min(w.object_user_clearance(&goal).unwrap().1);
+                s.contacts.extend(w.arm_user_contacts());
+                s.contacts.extend(
+                    w.robot_contacts()
+                        .into_iter()
+                        .filter(|(link, what)| link.starts_with("user_") && *what == goal),
+                );
+            });
+            let pushed_on = s.stop.as_ref().is_some_and(|(_, at)| tick >= at + 20);
+            if !s.contacts.is_empty() || pushed_on {
                 break;
             }
         }
-        let stop = stop.expect("stopped");
-        println!("bag {with_bag}: {stop}");
-        let SafetyStop::KeepOut { link, .. } = &stop else {
-            panic!("{stop}");
-        };
-        assert_eq!(link == "bag", with_bag, "{stop}");
-        rest.push(user_gap(robot.world()));
-    }
+        out = Some(s);
+    });
+    out.expect("the trial never reached the delivery")
+}
+
+#[test]
+fn a_held_object_is_kept_out_of_the_user_from_the_measured_opening() {
+    let held = strike_with_the_goal(false, KeepOutConfig::default());
+    println!("goal held: {held:?}");
+    // Held: the monitor inferred a payload from the opening alone (nothing registers the
+    // goal) and stopped the strike for it, the goal short of the lap with 1 cm to spare.
     assert!(
-        rest[1] > rest[0] + 0.02,
-        "the bag stops the arm earlier: {rest:?}"
+        (0.05..0.085).contains(&held.opening_m),
+        "the paddles hold the goal: {held:?}"
+    );
+    assert_eq!(held.payload.as_deref(), Some("payload"), "{held:?}");
+    assert!(held.contacts.is_empty(), "{held:?}");
+    assert!(held.goal_min_m >= SPARE_M, "{held:?}");
+    let Some((SafetyStop::KeepOut { link, .. }, held_at)) = &held.stop else {
+        panic!("not stopped: {held:?}");
+    };
+    assert_eq!(link, "payload", "{held:?}");
+    // Dropped: the same motion with open paddles is not stopped for a payload, and goes on
+    // longer.
+    let dropped = strike_with_the_goal(true, KeepOutConfig::default());
+    println!("goal dropped first: {dropped:?}");
+    assert!(dropped.opening_m > 0.085, "{dropped:?}");
+    assert_eq!(dropped.payload, None, "{dropped:?}");
+    assert!(dropped.contacts.is_empty(), "{dropped:?}");
+    match &dropped.stop {
+        Some((SafetyStop::KeepOut { link, .. }, at)) => {
+            assert_ne!(link, "payload", "{dropped:?}");
+            assert!(at > held_at, "{dropped:?}");
+        }
+        Some(other) => panic!("{other:?}"),
+        None => {}
+    }
+    // What the payload saves: a monitor that assumes a 1 mm object lets the goal hit the lap.
+    let tiny = KeepOutConfig {
+        payload_height_m: 0.001,
+        payload_depth_m: 0.001,
+        ..KeepOutConfig::default()
+    };
+    let unmodelled = strike_with_the_goal(false, tiny);
+    println!("goal held, a 1 mm payload assumed: {unmodelled:?}");
+    assert!(
+        unmodelled
+            .contacts
+            .iter()
+            .any(|(link, _)| link.starts_with("user_")),
+        "the strike would not have put the goal into the user: {unmodelled:?}"
     );
 }
 
@@ -638,6 +730,14 @@ impl TrialPlant for GuardedPlant {
 
 /// The default kitchen trial, prepared as the runner prepares it, on a guarded plant.
 fn kitchen_trial(m: &RobotModel) -> (GuardedPlant, TrialSetup, TrialOptions) {
+    kitchen_trial_with(m, KeepOutConfig::default())
+}
+
+/// [`kitchen_trial`] with the monitor configured by `config`.
+fn kitchen_trial_with(
+    m: &RobotModel,
+    config: KeepOutConfig,
+) -> (GuardedPlant, TrialSetup, TrialOptions) {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes");
     let base = Scenario::load(&dir.join("kitchen.toml")).unwrap();
     let k = m.sensors.camera("camera_optical").unwrap().intrinsics;
@@ -651,7 +751,7 @@ fn kitchen_trial(m: &RobotModel) -> (GuardedPlant, TrialSetup, TrialOptions) {
         sim.render_at(p).unwrap()
     })
     .unwrap();
-    let keep_out = KeepOut::new(sim, KeepOutConfig::default()).unwrap();
+    let keep_out = KeepOut::new(sim, config).unwrap();
     let plant = GuardedPlant {
         robot: Limiter::new(keep_out, LimiterConfig::default()),
     };
@@ -714,7 +814,7 @@ fn the_default_trial_succeeds_and_keeps_its_distance() {
     println!(
         "default trial: success {} ({:?} {}); nearest arm-user approach {:.4} m (ground truth), \
          monitor: {} to {} {:.4} m at {t:.2} s; chair body: {} to {} {:.4} m at {:.2} s; \
-         held goal (not registered in the trial): {nearest_held:?}",
+         held goal (its true shape, ground truth): {nearest_held:?}",
         r.success,
         r.cause,
         r.detail,

@@ -2,7 +2,8 @@
 
 use super::clearance::Clearance;
 use super::distance::signed_distance;
-use super::shapes::{HeldObject, KeepOutShapes, VolumeKind};
+use super::payload::Payload;
+use super::shapes::{KeepOutShapes, VolumeKind};
 use super::{SafetySetupError, SafetyStop};
 use crate::backend::{Backend, BackendError, Command, GripperCommand, Observation};
 use crate::model::{RobotModel, ARM_DOF};
@@ -30,15 +31,25 @@ pub struct KeepOutConfig {
     /// reference): a joint at the URDF's 0.2618 rad/s stops in 0.26 s and 0.034 rad. The
     /// simulated arm stops within the period, so in simulation this is conservative.
     pub arm_decel_rad_s2: f64,
+    /// Height (m) of the largest object the paddles may hold: the payload the monitor assumes
+    /// whenever the measured opening says they hold something (see
+    /// [`Payload`](super::Payload)). Default 0.30 m, the tallest goal of
+    /// `scenes/distribution.toml` (the shipped cereal box is 0.27 m).
+    pub payload_height_m: f64,
+    /// Depth (m, along the approach) of the largest object the paddles may hold. Default
+    /// 0.20 m, the deepest box of `scenes/distribution.toml` (the cereal box is 0.19 m).
+    pub payload_depth_m: f64,
 }
 
 impl Default for KeepOutConfig {
-    /// 5 cm margin, 20 Hz, 1 rad/s^2.
+    /// 5 cm margin, 20 Hz, 1 rad/s^2, payloads up to 0.30 m tall and 0.20 m deep.
     fn default() -> Self {
         KeepOutConfig {
             keep_out_margin_m: 0.05,
             control_period_s: 0.05,
             arm_decel_rad_s2: 1.0,
+            payload_height_m: 0.30,
+            payload_depth_m: 0.20,
         }
     }
 }
@@ -49,6 +60,8 @@ impl KeepOutConfig {
             ("keep_out_margin_m", self.keep_out_margin_m, 1.0),
             ("control_period_s", self.control_period_s, 1.0),
             ("arm_decel_rad_s2", self.arm_decel_rad_s2, f64::INFINITY),
+            ("payload_height_m", self.payload_height_m, 1.0),
+            ("payload_depth_m", self.payload_depth_m, 1.0),
         ];
         for (field, value, most) in checks {
             if !(value > 0.0 && value <= most) {
@@ -70,7 +83,10 @@ impl KeepOutConfig {
 /// The keep-out monitor: wraps any backend (simulator or hardware) and stops everything before
 /// an arm shape comes within [`KeepOutConfig::keep_out_margin_m`] of the user or the chair.
 ///
-/// Each reading poses every arm shape by forward kinematics from the MEASURED joint angles;
+/// Each reading poses every arm shape by forward kinematics from the MEASURED joint angles
+/// and paddle opening; when the opening says the paddles hold something, the arm shapes
+/// include the worst-case object they could hold ([`Payload`], named `payload`), inferred
+/// from that reading alone: the task is never asked what it holds.
 /// each command is checked along the motion it would cause: its joint rates for one control
 /// period, then a stop at [`KeepOutConfig::arm_decel_rad_s2`] (sampled at least every
 /// 0.005 rad of the fastest joint). The rule, per (arm shape, volume) pair:
@@ -93,6 +109,8 @@ pub struct KeepOut<B: Backend> {
     inner: B,
     config: KeepOutConfig,
     shapes: KeepOutShapes,
+    /// The object assumed between the paddles at each measured opening.
+    payload: Payload,
     /// The latest measured joint angles (rad) and paddle opening (m).
     last: Option<([f64; ARM_DOF], f64)>,
     /// Every monitored pair's clearance at the latest reading (m; a lower bound beyond
@@ -111,11 +129,25 @@ impl<B: Backend> KeepOut<B> {
     /// Wraps `inner` with `config`, with the shapes of `inner`'s model.
     pub fn new(inner: B, config: KeepOutConfig) -> Result<Self, SafetySetupError> {
         config.validate()?;
-        let shapes = KeepOutShapes::new(inner.model())?;
+        let model = inner.model();
+        let shapes = KeepOutShapes::new(model)?;
+        let grip = shapes
+            .grip_region()
+            .ok_or_else(|| SafetySetupError::Model {
+                urdf: model.urdf_path.display().to_string(),
+                problem: "the gripper paddles have no collision shapes".into(),
+            })?;
+        let payload = Payload::new(
+            grip,
+            model.gripper.max_opening_m(),
+            config.payload_height_m,
+            config.payload_depth_m,
+        );
         Ok(KeepOut {
             inner,
             config,
             shapes,
+            payload,
             last: None,
             now: Vec::new(),
             stop: None,
@@ -165,16 +197,9 @@ impl<B: Backend> KeepOut<B> {
         released
     }
 
-    /// Registers the object the gripper holds, so it is kept out too (replacing any).
-    pub fn hold(&mut self, object: HeldObject) {
-        self.shapes.set_held(Some(object));
-        self.refresh_now();
-    }
-
-    /// Forgets the held object (after the gripper opened).
-    pub fn let_go(&mut self) {
-        self.shapes.set_held(None);
-        self.refresh_now();
+    /// The object it assumes between the paddles at a measured opening.
+    pub fn payload(&self) -> &Payload {
+        &self.payload
     }
 
     /// The nearest pair at the latest reading (exact up to 0.3 m, a lower bound beyond).
@@ -314,6 +339,7 @@ impl<B: Backend> Backend for KeepOut<B> {
             return Err(self.latch(stop));
         }
         self.last = Some((obs.arm_q_rad, obs.gripper_opening_m));
+        self.shapes.set_held(self.payload.at(obs.gripper_opening_m));
         self.refresh_now();
         let nearest = self
             .shapes

@@ -5,7 +5,9 @@
 //! [`KeepOut::release`]) before an arm link, the gripper or a held object comes within
 //! [`KeepOutConfig::keep_out_margin_m`] of the user's volumes (`user_link`'s lap, torso, shins
 //! and head) or the chair's own body (chassis, seat pan, backrest, footrest), judged from the
-//! MEASURED joint angles and the commanded rates (see [`KeepOut`] for the rule). The runner
+//! MEASURED joint angles and the commanded rates (see [`KeepOut`] for the rule). The held
+//! object is inferred from the measured paddle opening, as the worst case the paddles could
+//! hold ([`Payload`]). The runner
 //! wraps it inside the [`Limiter`](crate::backend::Limiter): `Limiter<KeepOut<B>>`, so it
 //! judges the command the motors will get, after clamping.
 //!
@@ -16,6 +18,7 @@ mod distance;
 mod error;
 mod guarded;
 mod keep_out;
+mod payload;
 mod shapes;
 mod stop;
 
@@ -23,5 +26,6 @@ pub use clearance::{min_clearance, Clearance};
 pub use error::SafetySetupError;
 pub use guarded::guarded;
 pub use keep_out::{KeepOut, KeepOutConfig};
+pub use payload::{GripRegion, Payload, HOLDING_ABOVE_M, OPEN_WITHIN_M, PAYLOAD_NAME};
 pub use shapes::{HeldObject, KeepOutShapes, VolumeKind};
 pub use stop::SafetyStop;

@@ -6,7 +6,8 @@
 //! Two kinds of shape:
 //! - **arm shapes**, posed by forward kinematics: every collision of the arm links, the gripper
 //!   body and the two paddles (at half the measured opening each), and a held object attached
-//!   to the tool frame once the caller registers one;
+//!   to the tool frame when one is set (the monitor sets the worst-case payload the measured
+//!   paddle opening allows, see `Payload`; a planner may set the object it models);
 //! - **keep-out volumes**, fixed on the chair: every collision of a link held to `base_link` by
 //!   fixed joints: the user's (`user_link`: `user_lap`, `user_torso`, `user_shins`,
 //!   `user_head`) and the chair's own body (`chassis`, `seat_pan`, `backrest`, `footrest`),
@@ -21,6 +22,7 @@ use parry3d::math::{Pose, Rot3, Vector};
 use parry3d::shape::SharedShape;
 use rapier3d_urdf::{UrdfLoaderOptions, UrdfRobot};
 
+use super::payload::GripRegion;
 use super::SafetySetupError;
 use crate::kinematics::arm_frames;
 use crate::model::{ArmChain, JointSpec, RobotModel, ARM_DOF};
@@ -72,9 +74,9 @@ pub(super) struct KeepOutVolume {
     pub radius: f64,
 }
 
-/// An object in the gripper, so the monitor keeps it out of the user too: a shape fixed to
-/// the tool frame. Register it with [`KeepOut::hold`](super::KeepOut::hold) once the gripper
-/// has closed on it.
+/// An object in the gripper, kept out of the user too: a shape fixed to the tool frame
+/// ([`KeepOutShapes::set_held`]). The keep-out monitor sets the worst case the measured
+/// opening allows ([`Payload`](super::Payload)); a planner may set the object it models.
 #[derive(Clone)]
 pub struct HeldObject {
     /// Its name in stops (e.g. the object's id).
@@ -371,6 +373,45 @@ impl KeepOutShapes {
     /// The name of the held object, if one is registered.
     pub fn held(&self) -> Option<&str> {
         self.held.as_ref().map(|h| h.name.as_str())
+    }
+
+    /// Where the paddles hold an object, in the tool frame (see [`GripRegion`]), from the pad
+    /// shapes with the paddles closed and the shapes on the link they hang from; `None` when
+    /// the paddles have no collision shapes.
+    pub(super) fn grip_region(&self) -> Option<GripRegion> {
+        let frames = arm_frames(&self.chain, &[0.0; ARM_DOF]);
+        let tool_inv = frames.tool.inverse();
+        let in_tool = |carrier: &Isometry3<f64>, s: &ArmShape| {
+            s.shape
+                .compute_aabb(&to_pose(&(tool_inv * carrier * s.offset)))
+        };
+        let mut y = [f64::INFINITY, f64::NEG_INFINITY];
+        let mut z = y;
+        for s in &self.arm {
+            if let Carrier::Paddle(k) = s.carrier {
+                let (joint, parent_in_link) = &self.paddles[k];
+                let carrier =
+                    frames.links[self.paddle_link] * parent_in_link * joint.child_pose(0.0);
+                let b = in_tool(&carrier, s);
+                y = [y[0].min(f64::from(b.mins.y)), y[1].max(f64::from(b.maxs.y))];
+                z = [z[0].min(f64::from(b.mins.z)), z[1].max(f64::from(b.maxs.z))];
+            }
+        }
+        if !(y[0].is_finite() && z[0].is_finite()) {
+            return None;
+        }
+        let stop_z_m = self
+            .arm
+            .iter()
+            .filter(|s| s.carrier == Carrier::Link(self.paddle_link))
+            .map(|s| f64::from(in_tool(&frames.links[self.paddle_link], s).maxs.z))
+            .filter(|front| *front > z[0] && *front < z[1])
+            .fold(z[0], f64::max);
+        Some(GripRegion {
+            pads_y_m: y,
+            pads_z_m: z,
+            stop_z_m,
+        })
     }
 
     /// Names of the arm shapes the monitor poses (without a held object).

@@ -779,6 +779,43 @@ impl SimWorld {
         out
     }
 
+    /// Ground truth: the nearest user body volume to graspable object `id`, as (user link,
+    /// gap in m; 0 when they touch or overlap), or `None` for an unknown id.
+    pub fn object_user_clearance(&self, id: &str) -> Option<(String, f64)> {
+        let (_, body) = self.objects.iter().find(|(name, _)| name == id)?;
+        let body = self.physics.bodies.get(*body)?;
+        let mut best: Option<(String, f64)> = None;
+        for a in body.colliders() {
+            let Some(a) = self.physics.colliders.get(*a) else {
+                continue;
+            };
+            for (h, user_link) in self.robot_colliders.iter() {
+                let Some(b) = self
+                    .physics
+                    .colliders
+                    .get(*h)
+                    .filter(|_| user_link.starts_with("user_"))
+                else {
+                    continue;
+                };
+                let d = rapier3d::parry::query::distance(
+                    a.position(),
+                    a.shape(),
+                    b.position(),
+                    b.shape(),
+                )
+                .map_or(0.0, |d| f64::from(d.distance));
+                if best
+                    .as_ref()
+                    .is_none_or(|(l, e)| d < *e || (d == *e && user_link < l))
+                {
+                    best = Some((user_link.clone(), d));
+                }
+            }
+        }
+        best
+    }
+
     fn body_pose(&self, h: RigidBodyHandle) -> Isometry3<f64> {
         self.physics
             .bodies
