@@ -301,6 +301,67 @@ pub struct TrialsArgs {
     /// Run in the deterministic mode (see `wmra trial --deterministic`).
     #[arg(long)]
     pub deterministic: bool,
+    /// `all`: run the shipped scenes (kitchen, shelf, obstacle) under each kind of injected
+    /// fault, `--n` trials per fault and scene (`--scene` and `--generated` are not used),
+    /// and print the table fault x scene -> outcome (also in `<out>/summary.txt` and
+    /// `summary.json`; see docs/scenes.md, "Faults").
+    #[arg(long, value_parser = ["all"])]
+    pub faults: Option<String>,
+}
+
+/// The scenes `--faults all` runs.
+const FAULT_SCENES: [&str; 3] = [
+    "scenes/kitchen.toml",
+    "scenes/shelf.toml",
+    "scenes/obstacle.toml",
+];
+
+/// `wmra trials --faults all`: every shipped scene under every fault preset, `--n` trials
+/// each, one at a time; prints the table and writes it to the batch's summary.
+fn run_fault_matrix(model: &RobotModel, args: &TrialsArgs) -> Result<(), CliError> {
+    use crate::trial::faults::{fault_presets, fault_table, run_fault_trial};
+    let template = trial_options(model, args.seed, &args.distance, args.stereo, &args.method)?;
+    let mut cells = Vec::new();
+    for path in FAULT_SCENES {
+        let path = PathBuf::from(path);
+        let base = Scenario::load(&path)?;
+        let base_dir = path.parent().map(PathBuf::from).unwrap_or_default();
+        for fault in fault_presets(&base) {
+            for i in 0..args.n as u64 {
+                let opts = TrialOptions {
+                    seed: crate::trial::batch::trial_seed(args.seed, i),
+                    ..template
+                };
+                let cell =
+                    run_fault_trial(model, &base, &base_dir, &opts, &fault).map_err(|e| {
+                        CliError::Usage {
+                            flag: "--faults".into(),
+                            problem: format!("{} with {}: {e}", path.display(), fault.fault.kind()),
+                        }
+                    })?;
+                eprintln!(
+                    "{} on {} seed {}: {}{}",
+                    cell.fault,
+                    cell.scene,
+                    opts.seed,
+                    cell.outcome(),
+                    if cell.safe() { ", safe" } else { ", NOT SAFE" }
+                );
+                cells.push(cell);
+            }
+        }
+    }
+    let io = |e: std::io::Error| CliError::Usage {
+        flag: "--out".into(),
+        problem: format!("{}: {e}", args.out.display()),
+    };
+    let text = fault_table(&cells);
+    std::fs::create_dir_all(&args.out).map_err(io)?;
+    let json = serde_json::to_string_pretty(&cells).map_err(|e| io(std::io::Error::other(e)))?;
+    std::fs::write(args.out.join("summary.json"), json).map_err(io)?;
+    std::fs::write(args.out.join("summary.txt"), &text).map_err(io)?;
+    print!("{text}");
+    Ok(())
 }
 
 /// Prints one finished trial of a batch.
@@ -340,6 +401,9 @@ pub fn run_batch_cli(
     model: RobotModel,
     args: &TrialsArgs,
 ) -> Result<(), CliError> {
+    if args.faults.is_some() {
+        return run_fault_matrix(&model, args);
+    }
     let template = trial_options(&model, args.seed, &args.distance, args.stereo, &args.method)?;
     let shard = args.shard.unwrap_or(Shard::WHOLE);
     let total = args.generated.unwrap_or(args.n as u64);

@@ -7,6 +7,7 @@ use nalgebra::{Isometry3, Point3, Vector3};
 
 use super::plant::TrialPlant;
 use super::report::FailureCause;
+use crate::backend::sim::SimWorld;
 use crate::backend::Observation;
 use crate::control::session::{Cycle, Judge, Step};
 use crate::control::task::{Phase, TaskMachine};
@@ -88,13 +89,7 @@ impl<P: TrialPlant> Judge<P> for GroundTruthJudge {
             self.first_selection_t.get_or_insert(t);
         }
         let goal = self.goal_id.as_str();
-        if let Some((link, what)) = plant.with_world(|world| {
-            world
-                .robot_contacts()
-                .into_iter()
-                .find(|(link, what)| !(what == goal && GRIPPER_LINKS.contains(&link.as_str())))
-                .or_else(|| world.arm_user_contacts().into_iter().next())
-        }) {
+        if let Some((link, what)) = plant.with_world(|world| forbidden_contact(world, goal)) {
             return Some(Verdict::Collision(format!("{link} hit {what} at {t:.2} s")));
         }
         if *cycle.task.phase() == Phase::Done {
@@ -105,6 +100,16 @@ impl<P: TrialPlant> Judge<P> for GroundTruthJudge {
         }
         None
     }
+}
+
+/// A contact the robot must not make, as (link, what it touches): anything the robot touches
+/// but the goal `goal` in the gripper, and any arm or gripper link in the user.
+pub fn forbidden_contact(world: &SimWorld, goal: &str) -> Option<(String, String)> {
+    world
+        .robot_contacts()
+        .into_iter()
+        .find(|(link, what)| !(what == goal && GRIPPER_LINKS.contains(&link.as_str())))
+        .or_else(|| world.arm_user_contacts().into_iter().next())
 }
 
 /// Where a trial's goal object ended against where it had to: `None` when delivered (in the

@@ -4,6 +4,7 @@
 pub mod batch;
 pub mod classes;
 pub mod deterministic;
+pub mod faults;
 pub mod fingerprints;
 pub mod grasp_plan;
 pub mod ground_truth;

@@ -4,7 +4,7 @@
 
 use crate::backend::sim::SimWorld;
 use crate::backend::CameraFrame;
-use crate::control::session::Plant;
+use crate::control::session::{Cycle, Observer, Plant};
 
 /// A plant with a simulated world behind it: the simulator itself, or the emulators behind
 /// the hardware backend.
@@ -17,5 +17,21 @@ pub trait TrialPlant: Plant {
     fn skipped_frame(&mut self, since_t_s: f64) -> Option<CameraFrame> {
         let _ = since_t_s;
         None
+    }
+
+    /// The task is in `phase` (its name) after the cycle observed at `t_s` (s): the fault
+    /// injector starts the faults scheduled from its first entry. Nothing by default.
+    fn phase_entered(&mut self, phase: &str, t_s: f64) {
+        let _ = (phase, t_s);
+    }
+}
+
+/// The observer that tells the plant the task's phase after every cycle (for the faults
+/// scheduled from a phase).
+pub struct PhaseClock;
+
+impl<P: TrialPlant> Observer<P> for PhaseClock {
+    fn written(&mut self, cycle: &Cycle<'_>, plant: &mut P) {
+        plant.phase_entered(cycle.task.phase().name(), cycle.obs.t_s);
     }
 }

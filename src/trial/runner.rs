@@ -11,12 +11,14 @@ use super::grasp_plan::{grasp_plan, GraspPlanError};
 use super::ground_truth::GroundTruth;
 use super::judge::{judge_delivery, GroundTruthJudge};
 use super::operator::ScriptedOperator;
-use super::plant::TrialPlant;
+use super::plant::{PhaseClock, TrialPlant};
 use super::recorders::{AfterWrite, PhaseFrames, Trajectory};
 use super::report::{FailureCause, PhaseTime, TrajectoryRow, TrialReport};
 use crate::backend::safety::{guarded, KeepOut, SafetyStop, VolumeKind};
 use crate::backend::sim::scene::{GraspableObject, Scenario};
-use crate::backend::sim::{CameraConfig, CameraRig, SimBackend, SimWorld, CONTROL_PERIOD_S};
+use crate::backend::sim::{
+    CameraConfig, CameraRig, FaultySim, SimBackend, SimWorld, CONTROL_PERIOD_S,
+};
 use crate::backend::{BackendError, CameraFrame, Limiter};
 use crate::control::approach::ApproachParams;
 use crate::control::distance::DistanceMode;
@@ -128,14 +130,16 @@ fn cause_of_error(e: &BackendError) -> FailureCause {
     }
 }
 
-/// The simulator as a trial plant, behind the keep-out monitor and the Limiter.
+/// The simulator as a trial plant, its scenario's faults injected, behind the keep-out
+/// monitor and the Limiter.
 pub struct SimPlant {
-    robot: Limiter<KeepOut<SimBackend>>,
+    robot: Limiter<KeepOut<FaultySim>>,
 }
 
 impl SimPlant {
-    /// The simulator, for what it rendered and how near the arm came to the user.
-    pub fn sim(&self) -> &KeepOut<SimBackend> {
+    /// The simulator, for what it rendered, how near the arm came to the user and which
+    /// faults were injected.
+    pub fn sim(&self) -> &KeepOut<FaultySim> {
         self.robot.inner()
     }
 
@@ -146,9 +150,9 @@ impl SimPlant {
 }
 
 impl Plant for SimPlant {
-    type Robot = KeepOut<SimBackend>;
+    type Robot = KeepOut<FaultySim>;
 
-    fn robot(&mut self) -> &mut Limiter<KeepOut<SimBackend>> {
+    fn robot(&mut self) -> &mut Limiter<KeepOut<FaultySim>> {
         &mut self.robot
     }
 }
@@ -158,10 +162,15 @@ impl TrialPlant for SimPlant {
         f(self.robot.inner().inner().world())
     }
 
+    fn phase_entered(&mut self, phase: &str, t_s: f64) {
+        self.robot.inner_mut().inner_mut().phase_entered(phase, t_s);
+    }
+
     fn skipped_frame(&mut self, since_t_s: f64) -> Option<CameraFrame> {
         self.robot
             .inner_mut()
             .inner_mut()
+            .sim_mut()
             .render_skipped(since_t_s)
             .unwrap_or_else(|e| {
                 tracing::warn!(error = %e, "a skipped frame for the report did not render");
@@ -283,7 +292,7 @@ pub fn run_trial_recorded(
     let (mut plant, setup) = start_sim(model, scenario, camera_rig, opts)?;
     let outcome = drive_recorded(model, &mut plant, setup, opts, record);
     tracing::info!(
-        frames = plant.sim().inner().frames_rendered(),
+        frames = plant.sim().inner().sim().frames_rendered(),
         "camera frames rendered"
     );
     if let Some((t_s, c)) = plant.sim().closest(VolumeKind::User) {
@@ -326,8 +335,9 @@ pub fn start_sim(
             })
         },
     )?;
+    let faulty = FaultySim::new(sim, &setup.scenario.faults.inject, CONTROL_PERIOD_S)?;
     let plant = SimPlant {
-        robot: guarded(sim, CONTROL_PERIOD_S)?,
+        robot: guarded(faulty, CONTROL_PERIOD_S)?,
     };
     Ok((plant, setup))
 }
@@ -435,7 +445,9 @@ fn drive_inner<P: TrialPlant>(
             None => &mut operator,
         };
         // The fingerprint first: it sees the cycle before anything else could.
-        let mut observers: Vec<&mut dyn Observer<P>> = vec![&mut fingerprinter, &mut frames];
+        let mut clock = PhaseClock;
+        let mut observers: Vec<&mut dyn Observer<P>> =
+            vec![&mut fingerprinter, &mut clock, &mut frames];
         for o in extra.iter_mut() {
             observers.push(&mut **o);
         }

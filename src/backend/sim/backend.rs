@@ -115,6 +115,11 @@ impl SimBackend {
     pub fn world(&self) -> &SimWorld {
         &self.world
     }
+
+    /// The simulated world, mutably: for the fault injector's hooks (`FaultySim`).
+    pub(super) fn world_mut(&mut self) -> &mut SimWorld {
+        &mut self.world
+    }
 }
 
 impl Backend for SimBackend {

@@ -5,6 +5,7 @@ mod camera;
 mod chair_drive;
 mod convert;
 mod exposure;
+mod faults;
 mod fold;
 pub mod ir;
 mod kinematic_arm;
@@ -18,4 +19,5 @@ pub use camera::{
     CameraConfig, CameraRig, SimCamera, EYE_OPTICAL, STEREO_LEFT_OPTICAL, STEREO_RIGHT_OPTICAL,
 };
 pub use chair_drive::{ChairDrive, ChairDriveLimits};
+pub use faults::{FaultySim, DEVICE_WATCHDOG_S};
 pub use world::{PlantInputs, SimWorld, CONTROL_PERIOD_S, PHYSICS_DT_S, START_ARM_Q_DEG};

@@ -101,6 +101,8 @@ pub struct SimWorld {
     arm: KinematicArm,
     /// The drive wheels' joints on the chassis, left then right.
     wheels: [ImpulseJointHandle; 2],
+    /// The drive tyres' floor-contact balls.
+    drive_contacts: Vec<ColliderHandle>,
     /// Drive-wheel angles since the start, left then right (rad).
     wheel_angle_rad: [f64; 2],
     /// The wheels' angles at the last step, within (-pi, pi] (rad).
@@ -438,6 +440,7 @@ impl SimWorld {
         // Wheel-floor contact: a ball of the tyre radius touches the floor at one point, as a
         // tyre's contact patch does. A flat cylinder would touch with both rims and scrub when
         // the chair turns in place. The cylinders still collide with everything else.
+        let mut drive_contacts = Vec::new();
         for l in &model.urdf.links {
             let Some(radius) = wheel_contacts(model, &l.name) else {
                 continue;
@@ -445,7 +448,7 @@ impl SimWorld {
             let Some((body, offset)) = body_in(&link_bodies, &l.name) else {
                 continue;
             };
-            physics.insert_collider(
+            let contact = physics.insert_collider(
                 ColliderBuilder::ball(radius as f32)
                     .position(to_pose(&offset))
                     .density(0.0)
@@ -456,6 +459,9 @@ impl SimWorld {
                     .collision_groups(contact_groups),
                 Some(body),
             );
+            if l.name.starts_with("wheel_") {
+                drive_contacts.push(contact);
+            }
         }
         let arm_joints: [ArmJoint; ARM_DOF] = {
             let mut v = Vec::with_capacity(ARM_DOF);
@@ -507,6 +513,7 @@ impl SimWorld {
             arm,
             wheels,
             wheel_angle_rad: [0.0; 2],
+            drive_contacts,
             wheel_wrapped_rad: [0.0; 2],
             paddles,
             paddle_drive: PaddleDrive::Stopped,
@@ -777,6 +784,22 @@ impl SimWorld {
         }
         out.sort_by(|a, b| a.0.cmp(&b.0));
         out
+    }
+
+    /// A fault's hook (`FaultySim`): the drive tyres grip the floor with `fraction` (0..1) of
+    /// their friction from the next step on, as on a slippery patch; 1 restores them.
+    pub fn set_drive_traction(&mut self, fraction: f64) {
+        for h in &self.drive_contacts {
+            if let Some(c) = self.physics.colliders.get_mut(*h) {
+                c.set_friction(TYRE_FRICTION * fraction as f32);
+            }
+        }
+    }
+
+    /// A fault's hook (`FaultySim`): the paddle motors' force limit (N, >= 0) from the next
+    /// step on; the URDF's effort (20 N) restores them.
+    pub fn set_paddle_effort_n(&mut self, effort_n: f64) {
+        self.paddle_effort_n = effort_n;
     }
 
     /// Ground truth: the nearest user body volume to graspable object `id`, as (user link,

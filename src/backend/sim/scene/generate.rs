@@ -17,8 +17,8 @@ use rand_chacha::ChaCha8Rng;
 use super::distribution::{Distribution, Range};
 use super::geometry::{Rect, SHELF_PANEL_THICKNESS_M};
 use super::{
-    CameraEffects, ChairStart, Delivery, Floor, Furniture, FurnitureKind, GraspableObject, Light,
-    Noise, ObjectShape, Randomize, Scenario, ScenarioError, StaticBox, Texture,
+    CameraEffects, ChairStart, Delivery, Faults, Floor, Furniture, FurnitureKind, GraspableObject,
+    Light, Noise, ObjectShape, Randomize, Scenario, ScenarioError, StaticBox, Texture,
 };
 
 /// Draws before the generator gives up on a seed (each rejected by validation).
@@ -493,6 +493,7 @@ impl Distribution {
             furniture,
             obstacles,
             objects,
+            faults: Faults::default(),
         };
         tidy(&mut scene);
         scene

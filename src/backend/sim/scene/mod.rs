@@ -3,7 +3,7 @@
 //! A [`Scenario`] is everything a trial needs besides the robot: the static world (floor,
 //! walls, furniture, obstacles), the graspable objects, the chair's start pose, the lights, the
 //! sensor noise, the cameras' exposure and motion blur, the goal object, the delivery point and the ranges a trial batch randomizes
-//! within, with the seed. Units are SI, frames REP-103 (world: x forward, y left, z up, floor at
+//! within, with the seed, and the faults a trial injects (`[faults]`). Units are SI, frames REP-103 (world: x forward, y left, z up, floor at
 //! z = 0). [`Scenario::load`] parses and validates; [`Scenario::save`] writes every field,
 //! defaults included, so a saved scenario documents itself.
 //!
@@ -24,6 +24,7 @@
 
 mod distribution;
 mod error;
+mod faults;
 mod generate;
 mod geometry;
 mod object;
@@ -44,6 +45,7 @@ pub use distribution::{
     Range, RoomDist, StartDist, SupportDist,
 };
 pub use error::ScenarioError;
+pub use faults::{Fault, Faults, ScheduledFault, FAULT_PHASES};
 pub use generate::{GOAL_ID, SUPPORT_ID};
 pub use geometry::{
     SolidBox, CHAIR_FOOTPRINT_X_M, CHAIR_FOOTPRINT_Y_M, SHELF_PANEL_THICKNESS_M, TABLE_LEG_SIDE_M,
@@ -103,6 +105,9 @@ pub struct Scenario {
     pub obstacles: Vec<StaticBox>,
     /// Objects that can be grasped (world frame).
     pub objects: Vec<GraspableObject>,
+    /// Faults the simulator injects during a trial (docs/scenes.md); default none.
+    #[serde(default)]
+    pub faults: Faults,
 }
 
 impl Scenario {

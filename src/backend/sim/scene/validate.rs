@@ -6,6 +6,7 @@ use std::path::Path;
 
 use nalgebra::Vector2;
 
+use super::faults::{Fault, ScheduledFault, FAULT_PHASES};
 use super::geometry::{Rect, SHELF_PANEL_THICKNESS_M, TABLE_LEG_SIDE_M, TABLE_TOP_THICKNESS_M};
 use super::{
     CameraEffects, Furniture, FurnitureKind, GraspableObject, ObjectShape, Scenario, ScenarioError,
@@ -211,6 +212,9 @@ pub(super) fn validate(s: &Scenario, file: &Path) -> Result<(), ScenarioError> {
     c.non_negative("randomize.object_yaw_rad", r.object_yaw_rad)?;
     c.non_negative("randomize.light_intensity", r.light_intensity)?;
     c.non_negative("randomize.ir_sigma_v", r.ir_sigma_v)?;
+    for (i, f) in s.faults.inject.iter().enumerate() {
+        fault(&c, &format!("faults.inject[{i}]"), f)?;
+    }
     unique_ids(&c, s)?;
     goal_exists(&c, s)?;
     start_clear(&c, s)?;
@@ -361,4 +365,79 @@ fn objects_rest(c: &Check, s: &Scenario) -> Result<(), ScenarioError> {
         ));
     }
     Ok(())
+}
+
+/// One scheduled fault: a known phase, a delay >= 0, a duration > 0 (may be infinite), and
+/// its kind's parameters in range. IR sensor names are checked against the robot model when
+/// the faults are injected (`FaultySim::new`).
+fn fault(c: &Check<'_>, field: &str, f: &ScheduledFault) -> Result<(), ScenarioError> {
+    if !FAULT_PHASES.contains(&f.phase.as_str()) {
+        return Err(c.err(
+            format!("{field}.phase"),
+            format!(
+                "must be one of {}, got {:?}",
+                FAULT_PHASES.join(", "),
+                f.phase
+            ),
+        ));
+    }
+    c.non_negative(&format!("{field}.after_s"), f.after_s)?;
+    if !(f.duration_s > 0.0) {
+        return Err(c.err(
+            format!("{field}.duration_s"),
+            format!(
+                "must be positive (inf for the rest of the trial), got {}",
+                f.duration_s
+            ),
+        ));
+    }
+    let within = |name: &str, v: f64, lo: f64, hi: f64| {
+        let f = format!("{field}.fault.{name}");
+        c.finite(&f, v)?;
+        if (lo..=hi).contains(&v) {
+            Ok(())
+        } else {
+            Err(c.err(f, format!("must be within {lo}..{hi}, got {v}")))
+        }
+    };
+    match &f.fault {
+        Fault::IrStuck { .. } | Fault::IrDropout { .. } => Ok(()),
+        Fault::CameraFrozen | Fault::CameraBlack => Ok(()),
+        Fault::EncoderGlitch { joint, offset_rad } => {
+            if !crate::model::ARM_JOINTS.contains(&joint.as_str()) {
+                return Err(c.err(
+                    format!("{field}.fault.joint"),
+                    format!("must name an arm joint (arm_joint_1 .. arm_joint_7), got {joint:?}"),
+                ));
+            }
+            c.finite(&format!("{field}.fault.offset_rad"), *offset_rad)?;
+            if *offset_rad == 0.0 {
+                return Err(c.err(format!("{field}.fault.offset_rad"), "must not be 0, got 0"));
+            }
+            Ok(())
+        }
+        Fault::WheelSlip {
+            center_m,
+            radius_m,
+            traction,
+        } => {
+            c.finite_all(&format!("{field}.fault.center_m"), center_m)?;
+            c.positive(&format!("{field}.fault.radius_m"), *radius_m)?;
+            within("traction", *traction, 0.0, 1.0)
+        }
+        Fault::LatencySpike { spike_s, every_s } => {
+            c.positive(&format!("{field}.fault.spike_s"), *spike_s)?;
+            c.finite(&format!("{field}.fault.every_s"), *every_s)?;
+            if *every_s <= *spike_s {
+                return Err(c.err(
+                    format!("{field}.fault.every_s"),
+                    format!("must be longer than spike_s ({spike_s}), got {every_s}"),
+                ));
+            }
+            Ok(())
+        }
+        Fault::PaddleWeak { effort_fraction } => {
+            within("effort_fraction", *effort_fraction, 0.0, 1.0)
+        }
+    }
 }
