@@ -26,6 +26,6 @@ pub use clearance::{min_clearance, Clearance};
 pub use error::SafetySetupError;
 pub use guarded::guarded;
 pub use keep_out::{KeepOut, KeepOutConfig};
-pub use payload::{GripRegion, Payload, HOLDING_ABOVE_M, OPEN_WITHIN_M, PAYLOAD_NAME};
-pub use shapes::{HeldObject, KeepOutShapes, VolumeKind};
+pub use payload::{Payload, HOLDING_ABOVE_M, OPEN_WITHIN_M, PAYLOAD_NAME};
+pub use shapes::{GripRegion, HeldObject, KeepOutShapes, VolumeKind};
 pub use stop::SafetyStop;

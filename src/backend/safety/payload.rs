@@ -25,7 +25,7 @@
 
 use nalgebra::Isometry3;
 
-use super::shapes::HeldObject;
+use super::shapes::{GripRegion, HeldObject};
 
 /// The paddles count as holding something above this opening (m): the pads touch at 0; the
 /// narrowest goal of the scenario distribution is 0.04 m across.
@@ -34,19 +34,6 @@ pub const HOLDING_ABOVE_M: f64 = 0.005;
 pub const OPEN_WITHIN_M: f64 = 0.005;
 /// The name the assumed object has in stops and clearances.
 pub const PAYLOAD_NAME: &str = "payload";
-
-/// Where the paddles hold an object, in the tool frame (m), from the gripper's collision
-/// shapes: x across the paddles, y along the pads' height, z along the approach.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct GripRegion {
-    /// The pads' extent along tool y, low then high (m).
-    pub pads_y_m: [f64; 2],
-    /// The pads' extent along tool z, back (toward the wrist) then tip (m).
-    pub pads_z_m: [f64; 2],
-    /// The deepest an object can sit along tool z: the front face of the shapes on the last
-    /// link that reach in between the pads (the gripper body), else the pads' back end (m).
-    pub stop_z_m: f64,
-}
 
 /// The payload envelope of one gripper: what is assumed held at each measured opening.
 #[derive(Debug, Clone, Copy, PartialEq)]

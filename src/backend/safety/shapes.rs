@@ -22,7 +22,6 @@ use parry3d::math::{Pose, Rot3, Vector};
 use parry3d::shape::SharedShape;
 use rapier3d_urdf::{UrdfLoaderOptions, UrdfRobot};
 
-use super::payload::GripRegion;
 use super::SafetySetupError;
 use crate::kinematics::arm_frames;
 use crate::model::{ArmChain, JointSpec, RobotModel, ARM_DOF};
@@ -123,6 +122,19 @@ impl HeldObject {
             in_tool: in_tool * turn,
         }
     }
+}
+
+/// Where the paddles hold an object, in the tool frame (m), from the gripper's collision
+/// shapes: x across the paddles, y along the pads' height, z along the approach.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GripRegion {
+    /// The pads' extent along tool y, low then high (m).
+    pub pads_y_m: [f64; 2],
+    /// The pads' extent along tool z, back (toward the wrist) then tip (m).
+    pub pads_z_m: [f64; 2],
+    /// The deepest an object can sit along tool z: the front face of the shapes on the last
+    /// link that reach in between the pads (the gripper body), else the pads' back end (m).
+    pub stop_z_m: f64,
 }
 
 /// The arm's shapes and the keep-out volumes of one robot model, and the kinematics to pose

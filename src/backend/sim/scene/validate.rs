@@ -382,7 +382,7 @@ fn fault(c: &Check<'_>, field: &str, f: &ScheduledFault) -> Result<(), ScenarioE
         ));
     }
     c.non_negative(&format!("{field}.after_s"), f.after_s)?;
-    if !(f.duration_s > 0.0) {
+    if f.duration_s.is_nan() || f.duration_s <= 0.0 {
         return Err(c.err(
             format!("{field}.duration_s"),
             format!(
