@@ -8,6 +8,7 @@ mod diff_runs;
 mod hw;
 mod kinematics;
 mod list;
+mod live;
 mod merge;
 mod render;
 mod replay;
@@ -273,7 +274,7 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
         Command::Hw { model, command } => hw::check(model.load()?, &command),
         Command::Emulate { model, args } => hw::emulate(model.load()?, &args),
         Command::Run { model, args } => run::run(model.load()?, &model, &args),
-        Command::Console { model, args } => console::run(model.load()?, &args),
+        Command::Console { model, args } => console::run(model.load()?, &model, &args),
         Command::Scenes { command } => scenes::run(&command),
     }
 }

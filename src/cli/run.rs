@@ -9,6 +9,7 @@ use std::sync::Arc;
 use nalgebra::Vector3;
 
 use super::console_operator::ConsoleOperator;
+use super::live::LiveArgs;
 use super::{CliError, ModelArgs};
 use crate::backend::hw::{HardwareBackend, HwConfig};
 use crate::backend::safety::guarded;
@@ -21,7 +22,7 @@ use crate::control::session::{Cycle, End, Judge, Observer, Session};
 use crate::control::task::{Phase, TaskConfig, TaskMachine};
 use crate::emulate::rig::Rig;
 use crate::model::RobotModel;
-use crate::record::{ControllerSetup, Recorder, RunFile, RunKind};
+use crate::record::{ControllerSetup, Recorder, RunFile, RunKind, Sinks};
 use crate::trial::hil::loopback_addrs;
 use crate::trial::runner::prepare;
 use crate::vision::GoalImage;
@@ -63,6 +64,9 @@ pub struct RunArgs {
     /// Do not record the run.
     #[arg(long)]
     pub no_record: bool,
+    /// The live view.
+    #[command(flatten)]
+    pub live: LiveArgs,
     /// Also save the LabJack failsafe script to the device's flash as its power-up script
     /// (LUA_SAVE_TO_FLASH, LUA_RUN_DEFAULT = 1).
     #[arg(long)]
@@ -210,11 +214,16 @@ pub fn run(model: RobotModel, model_args: &ModelArgs, args: &RunArgs) -> Result<
             (None, hw, task, config, goal)
         }
     };
-    let mut recorder = if args.no_record {
+    let live = args.live.start()?;
+    let sinks = Sinks {
+        file: (!args.no_record).then_some(args.recording.as_path()),
+        live: live.as_ref(),
+    };
+    let mut recorder = if sinks.is_empty() {
         None
     } else {
         let setup = ControllerSetup::new(&config, &goal, hw.control.period_s);
-        Some(Recorder::create(&args.recording, &model, &info, &setup)?)
+        Some(Recorder::create(sinks, &model, &info, &setup)?)
     };
     let interrupted = Arc::new(AtomicBool::new(false));
     {
@@ -253,7 +262,8 @@ pub fn run(model: RobotModel, model_args: &ModelArgs, args: &RunArgs) -> Result<
             End::Judged(Stopped::Interrupted) => "interrupted (Ctrl-C)".to_string(),
         };
         match r.finish(&outcome) {
-            Ok(s) => eprintln!(
+            Ok(None) => {}
+            Ok(Some(s)) => eprintln!(
                 "recording: {} ({} ticks, {:.1} MB)",
                 s.path.display(),
                 s.ticks,

@@ -2,6 +2,7 @@
 
 use std::path::{Path, PathBuf};
 
+use super::live::LiveArgs;
 use super::{CliError, ModelArgs};
 use crate::backend::hw::HwConfig;
 use crate::backend::sim::scene::Scenario;
@@ -9,7 +10,7 @@ use crate::backend::sim::CameraConfig;
 use crate::control::distance::DistanceMode;
 use crate::control::method::Method;
 use crate::model::RobotModel;
-use crate::record::{RecordStats, RunFile, RunKind};
+use crate::record::{RecordStats, RunFile, RunKind, Sinks};
 use crate::trial::batch::{run_batch_trials, run_scenes_recorded, BatchSpec, RecordBatch};
 use crate::trial::classes::SceneClasses;
 use crate::trial::fingerprints::{write_ticks, TICKS_FILE};
@@ -58,6 +59,9 @@ pub struct TrialArgs {
     /// Do not record the trial to `<out>/run.mcap` (see `wmra replay`).
     #[arg(long)]
     pub no_record: bool,
+    /// The live view.
+    #[command(flatten)]
+    pub live: LiveArgs,
     /// Also write the fingerprint's running hashes every N ticks to `<out>/fingerprint.jsonl`,
     /// for `wmra diff-runs` to name the tick at which two runs part (docs/determinism.md).
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..))]
@@ -150,6 +154,11 @@ pub fn run(model: RobotModel, model_args: &ModelArgs, args: &TrialArgs) -> Resul
         opts.fingerprint_every = args.fingerprint_every;
         opts
     };
+    let live = args.live.start()?;
+    let sinks = Sinks {
+        file: (!args.no_record).then_some(record_path.as_path()),
+        live: live.as_ref(),
+    };
     let outcome = if args.backend == "hw" {
         let path = args.config.as_ref().ok_or_else(|| CliError::Usage {
             flag: "--config".into(),
@@ -174,10 +183,7 @@ pub fn run(model: RobotModel, model_args: &ModelArgs, args: &TrialArgs) -> Resul
             problem: format!("{}: {e}", path.display()),
         })?);
         info.scene = hw.emulator.as_ref().map(|e| config_dir.join(&e.scene));
-        let record = (!args.no_record).then_some(RecordTo {
-            path: &record_path,
-            info: &info,
-        });
+        let record = (!sinks.is_empty()).then_some(RecordTo { sinks, info: &info });
         run_hil_trial_recorded(&model, &hw, &config_dir, &opts, record).map_err(|e| {
             CliError::Usage {
                 flag: "--config".into(),
@@ -197,10 +203,7 @@ pub fn run(model: RobotModel, model_args: &ModelArgs, args: &TrialArgs) -> Resul
         .map(limits)?;
         let mut info = model_args.run_info(RunKind::Sim)?;
         info.scene = Some(args.scene.clone());
-        let record = (!args.no_record).then_some(RecordTo {
-            path: &record_path,
-            info: &info,
-        });
+        let record = (!sinks.is_empty()).then_some(RecordTo { sinks, info: &info });
         run_trial_recorded(&model, &scenario, &base_dir, &opts, &mut None, record).map_err(|e| {
             CliError::Usage {
                 flag: "--scene".into(),

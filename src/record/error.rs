@@ -82,4 +82,12 @@ pub enum RecordError {
         /// The model's error.
         source: ModelError,
     },
+    /// The live view's server did not start.
+    #[error("{addr}: the live view did not start: {message}")]
+    Live {
+        /// The address it was to listen on.
+        addr: std::net::SocketAddr,
+        /// What the server said.
+        message: String,
+    },
 }

@@ -19,6 +19,7 @@ mod divergence;
 mod error;
 pub mod fingerprint;
 pub mod images;
+pub mod live;
 pub mod messages;
 pub mod meta;
 mod reader;
@@ -33,5 +34,6 @@ pub use meta::{
     ControllerSetup, RunFile, RunInfo, RunKind, ATTACH_GOAL, ATTACH_HW, ATTACH_SENSORS, ATTACH_URDF,
 };
 pub use reader::{Recording, Tick};
-pub use recorder::{log_time_ns, png, topics, RecordStats, Recorder, RecordingOperator};
+pub use live::LiveServer;
+pub use recorder::{log_time_ns, png, topics, RecordStats, Recorder, RecordingOperator, Sinks};
 pub use replay::{describe, replay, Difference, ReplayReport};

@@ -17,6 +17,7 @@ use foxglove::{
 
 use super::error::RecordError;
 use super::images::{calibration, raw_image, timestamp};
+use super::live::LiveServer;
 use super::messages::{
     prompt_text, CommandRecord, ControllerRecord, IrRecord, ObservationRecord, OperatorRecord,
 };
@@ -107,11 +108,28 @@ pub struct RecordStats {
     pub bytes: u64,
 }
 
-/// Writes a run to an MCAP file: an observer of the session (and, through
-/// [`Recorder::operator`], of the operator's answers).
+/// Where a run's topics go: an MCAP file, a live view, or both. Either way the topics are
+/// logged once, on one context, which hands each message to every sink.
+#[derive(Clone, Copy, Default)]
+pub struct Sinks<'a> {
+    /// The MCAP file (replaced when it exists; its folder is created).
+    pub file: Option<&'a Path>,
+    /// The live view's server.
+    pub live: Option<&'a LiveServer>,
+}
+
+impl Sinks<'_> {
+    /// Whether there is nothing to log to.
+    pub fn is_empty(&self) -> bool {
+        self.file.is_none() && self.live.is_none()
+    }
+}
+
+/// Writes a run's topics to its sinks (an MCAP file, a live view): an observer of the
+/// session (and, through [`Recorder::operator`], of the operator's answers).
 pub struct Recorder<'m> {
     model: &'m RobotModel,
-    path: PathBuf,
+    path: Option<PathBuf>,
     context: Arc<Context>,
     writer: Option<McapWriterHandle<BufWriter<File>>>,
     observation: Channel<ObservationRecord>,
@@ -137,72 +155,22 @@ pub struct Recorder<'m> {
 }
 
 impl<'m> Recorder<'m> {
-    /// Starts recording a run of `model` to `path` (replacing it; its folder is created): the
-    /// run's metadata and files, and the controller's setup, which a replay needs.
+    /// Starts recording a run of `model` to `sinks`: to the file, the run's metadata and files
+    /// and the controller's setup, which a replay needs; on the live view's context (or a new
+    /// one), the topics.
     pub fn create(
-        path: &Path,
+        sinks: Sinks<'_>,
         model: &'m RobotModel,
         info: &RunInfo,
         setup: &ControllerSetup,
     ) -> Result<Recorder<'m>, RecordError> {
-        let io = |source| RecordError::Io {
-            file: path.to_path_buf(),
-            source,
+        let context = sinks
+            .live
+            .map_or_else(Context::new, |l| l.context().clone());
+        let writer = match sinks.file {
+            Some(path) => Some(mcap_writer(&context, path, info, setup)?),
+            None => None,
         };
-        let fail = |e: foxglove::FoxgloveError| RecordError::Write {
-            file: path.to_path_buf(),
-            message: e.to_string(),
-        };
-        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-            std::fs::create_dir_all(dir).map_err(io)?;
-        }
-        let file = File::create(path).map_err(io)?;
-        let context = Context::new();
-        // zstd at its fastest level on this thread: the recording must not slow a trial down
-        // (docs/recording.md measures it).
-        let options = McapWriteOptions::default()
-            .compression(Some(McapCompression::Zstd))
-            .compression_level(1)
-            .compression_threads(0);
-        let writer = context
-            .mcap_writer_with_options(options)
-            .create(BufWriter::new(file))
-            .map_err(fail)?;
-        let mut meta = info.metadata();
-        meta.extend(setup.metadata());
-        writer.write_metadata("wmra", meta).map_err(fail)?;
-        let attach = |name: &str, media_type: &str, data: Vec<u8>| {
-            writer
-                .attach(&McapAttachment {
-                    log_time: 0,
-                    create_time: 0,
-                    name: name.to_string(),
-                    media_type: media_type.to_string(),
-                    data: data.into(),
-                })
-                .map_err(fail)
-        };
-        attach(
-            ATTACH_URDF,
-            "application/xml",
-            info.urdf.text.clone().into_bytes(),
-        )?;
-        attach(
-            ATTACH_SENSORS,
-            "application/toml",
-            info.sensors.text.clone().into_bytes(),
-        )?;
-        if let Some(h) = &info.hw_config {
-            attach(ATTACH_HW, "application/toml", h.text.clone().into_bytes())?;
-        }
-        attach(
-            ATTACH_GOAL,
-            "image/png",
-            png(&setup.goal).map_err(|e| RecordError::Write {
-                file: path.to_path_buf(),
-                message: format!("the goal image: {e}"),
-            })?,
-        )?;
         let channel = |topic: &str| context.channel_builder(topic);
         let cameras = CAMERAS.map(|(link, topic)| CameraTopic {
             frame_id: link.to_string(),
@@ -212,7 +180,7 @@ impl<'m> Recorder<'m> {
         });
         Ok(Recorder {
             model,
-            path: path.to_path_buf(),
+            path: sinks.file.map(Path::to_path_buf),
             observation: channel(topics::OBSERVATION).build(),
             command: channel(topics::COMMAND).build(),
             operator: Arc::new(channel(topics::OPERATOR).build()),
@@ -232,7 +200,7 @@ impl<'m> Recorder<'m> {
                 .collect(),
             odometry: Odometry::default(),
             context,
-            writer: Some(writer),
+            writer,
             tick: 0,
             images: 0,
             transitions: 0,
@@ -240,9 +208,9 @@ impl<'m> Recorder<'m> {
         })
     }
 
-    /// The recording's file.
-    pub fn path(&self) -> &Path {
-        &self.path
+    /// The recording's file, when it has one.
+    pub fn path(&self) -> Option<&Path> {
+        self.path.as_deref()
     }
 
     /// The context its channels are on, for another observer's topics (ground truth).
@@ -264,36 +232,38 @@ impl<'m> Recorder<'m> {
         log_at(&self.log, self.t_s, level, message);
     }
 
-    /// Ends the run with `outcome` (how the session ended) and closes the file.
-    pub fn finish(mut self, outcome: &str) -> Result<RecordStats, RecordError> {
+    /// Ends the run with `outcome` (how the session ended) and closes the file: what it
+    /// holds, or `None` when there was none (a live view only).
+    pub fn finish(mut self, outcome: &str) -> Result<Option<RecordStats>, RecordError> {
         self.note(
             foxglove::messages::log::Level::Info,
             &format!("end: {outcome}"),
         );
+        let (Some(path), Some(w)) = (self.path.take(), self.writer.take()) else {
+            return Ok(None);
+        };
         let fail = |e: foxglove::FoxgloveError| RecordError::Write {
-            file: self.path.clone(),
+            file: path.clone(),
             message: e.to_string(),
         };
-        if let Some(w) = self.writer.take() {
-            let end = std::collections::BTreeMap::from([
-                ("end".to_string(), outcome.to_string()),
-                ("ticks".to_string(), self.tick.to_string()),
-            ]);
-            w.write_metadata("outcome", end).map_err(fail)?;
-            w.close().map_err(fail)?;
-        }
-        let bytes = std::fs::metadata(&self.path)
+        let end = std::collections::BTreeMap::from([
+            ("end".to_string(), outcome.to_string()),
+            ("ticks".to_string(), self.tick.to_string()),
+        ]);
+        w.write_metadata("outcome", end).map_err(fail)?;
+        w.close().map_err(fail)?;
+        let bytes = std::fs::metadata(&path)
             .map_err(|source| RecordError::Io {
-                file: self.path.clone(),
+                file: path.clone(),
                 source,
             })?
             .len();
-        Ok(RecordStats {
-            path: self.path.clone(),
+        Ok(Some(RecordStats {
+            path,
             ticks: self.tick,
             images: self.images,
             bytes,
-        })
+        }))
     }
 
     fn log_phase_changes(&mut self, task: &TaskMachine) {
@@ -313,6 +283,74 @@ impl<'m> Recorder<'m> {
         }
         self.transitions = task.log().len();
     }
+}
+
+/// A new MCAP writer on `context` to `path` (replaced; its folder created), with the run's
+/// metadata and files and the controller's setup already written.
+fn mcap_writer(
+    context: &Arc<Context>,
+    path: &Path,
+    info: &RunInfo,
+    setup: &ControllerSetup,
+) -> Result<McapWriterHandle<BufWriter<File>>, RecordError> {
+    let io = |source| RecordError::Io {
+        file: path.to_path_buf(),
+        source,
+    };
+    let fail = |e: foxglove::FoxgloveError| RecordError::Write {
+        file: path.to_path_buf(),
+        message: e.to_string(),
+    };
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).map_err(io)?;
+    }
+    let file = File::create(path).map_err(io)?;
+    // zstd at its fastest level on this thread: the recording must not slow a trial down
+    // (docs/recording.md measures it).
+    let options = McapWriteOptions::default()
+        .compression(Some(McapCompression::Zstd))
+        .compression_level(1)
+        .compression_threads(0);
+    let writer = context
+        .mcap_writer_with_options(options)
+        .create(BufWriter::new(file))
+        .map_err(fail)?;
+    let mut meta = info.metadata();
+    meta.extend(setup.metadata());
+    writer.write_metadata("wmra", meta).map_err(fail)?;
+    let attach = |name: &str, media_type: &str, data: Vec<u8>| {
+        writer
+            .attach(&McapAttachment {
+                log_time: 0,
+                create_time: 0,
+                name: name.to_string(),
+                media_type: media_type.to_string(),
+                data: data.into(),
+            })
+            .map_err(fail)
+    };
+    attach(
+        ATTACH_URDF,
+        "application/xml",
+        info.urdf.text.clone().into_bytes(),
+    )?;
+    attach(
+        ATTACH_SENSORS,
+        "application/toml",
+        info.sensors.text.clone().into_bytes(),
+    )?;
+    if let Some(h) = &info.hw_config {
+        attach(ATTACH_HW, "application/toml", h.text.clone().into_bytes())?;
+    }
+    attach(
+        ATTACH_GOAL,
+        "image/png",
+        png(&setup.goal).map_err(|e| RecordError::Write {
+            file: path.to_path_buf(),
+            message: format!("the goal image: {e}"),
+        })?,
+    )?;
+    Ok(writer)
 }
 
 fn log_at(log: &Channel<Log>, t_s: f64, level: foxglove::messages::log::Level, message: &str) {

@@ -94,7 +94,7 @@ pub fn run_batch_trials(
         let path = record.map(|r| recording_path(r.dir, indices[j]));
         let to = record
             .zip(path.as_deref())
-            .map(|(r, path)| RecordTo { path, info: r.info });
+            .map(|(r, path)| RecordTo::file(path, r.info));
         run_trial_recorded(model, scenario, base_dir, &opts, rig, to)
     })
 }
@@ -138,7 +138,7 @@ pub fn run_scenes_recorded(
         let path = record.map(|r| recording_path(r.dir, indices[i]));
         let to = record
             .zip(path.as_deref())
-            .map(|(r, path)| RecordTo { path, info: r.info });
+            .map(|(r, path)| RecordTo::file(path, r.info));
         run_trial_recorded(model, &scenes[i], base_dir, &opts, &mut None, to)
     })
 }

@@ -27,7 +27,8 @@ use crate::control::session::{End, Observer, Plant, Session};
 use crate::control::task::{HaltReason, Phase, TaskConfig, TaskMachine};
 use crate::model::RobotModel;
 use crate::record::{
-    ControllerSetup, Fingerprinter, RecordError, RecordStats, Recorder, RunInfo, TickHashes,
+    ControllerSetup, Fingerprinter, RecordError, RecordStats, Recorder, RunInfo, Sinks,
+    TickHashes,
 };
 use crate::vision::GoalImage;
 
@@ -248,14 +249,27 @@ pub fn run_trial_on(
     run_trial_recorded(model, base, base_dir, opts, rig, None)
 }
 
-/// Where a trial's recording goes, and the run it is of (the runner fills in the seed and
-/// the scenario's name).
-#[derive(Debug, Clone, Copy)]
+/// Where a trial's recording goes (a file, a live view, or both), and the run it is of (the
+/// runner fills in the seed and the scenario's name).
+#[derive(Clone, Copy)]
 pub struct RecordTo<'a> {
-    /// The MCAP file.
-    pub path: &'a Path,
+    /// The MCAP file and the live view.
+    pub sinks: Sinks<'a>,
     /// The run.
     pub info: &'a RunInfo,
+}
+
+impl<'a> RecordTo<'a> {
+    /// The run recorded to the MCAP file `path` only.
+    pub fn file(path: &'a Path, info: &'a RunInfo) -> RecordTo<'a> {
+        RecordTo {
+            sinks: Sinks {
+                file: Some(path),
+                live: None,
+            },
+            info,
+        }
+    }
 }
 
 /// [`run_trial_on`], recorded to `record` when given.
@@ -359,7 +373,7 @@ pub fn drive_recorded<P: TrialPlant>(
             let (_, goal_frame) = setup.frames.first().ok_or(TrialError::NoGoal)?;
             let period_s = plant.robot().config().control_period_s;
             let controller = ControllerSetup::new(&setup.config, goal_frame, period_s);
-            Some(Recorder::create(r.path, model, &info, &controller)?)
+            Some(Recorder::create(r.sinks, model, &info, &controller)?)
         }
         None => None,
     };
@@ -500,12 +514,12 @@ fn drive_inner<P: TrialPlant>(
         selections: operator.selections,
         fingerprint: Some(fingerprint),
     };
-    let recording = recorder.map(|r| {
+    let recording = recorder.and_then(|r| {
         let outcome = match &report.cause {
             None => format!("{end_text}; success"),
             Some(c) => format!("{end_text}; failed: {c:?}: {}", report.detail),
         };
-        r.finish(&outcome).map_err(|e| e.to_string())
+        r.finish(&outcome).map_err(|e| e.to_string()).transpose()
     });
     TrialOutcome {
         report,

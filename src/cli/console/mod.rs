@@ -20,15 +20,19 @@ use std::time::Duration;
 
 use rand::Rng;
 
+use super::live::LiveArgs;
 use super::trial::trial_options;
-use super::CliError;
+use super::{CliError, ModelArgs};
 use crate::backend::hw::HwConfig;
 use crate::backend::sim::scene::Scenario;
 use crate::backend::sim::CameraRig;
 use crate::backend::Observation;
+use crate::control::operator::Operator;
 use crate::control::session::{Cycle, End, Judge, Observer, Session};
 use crate::control::task::TaskMachine;
 use crate::model::RobotModel;
+use crate::record::{ControllerSetup, LiveServer, Recorder, RunInfo, RunKind, Sinks};
+use crate::trial::ground_truth::GroundTruth;
 use crate::trial::hil::start_hil;
 use crate::trial::judge::{judge_delivery, GroundTruthJudge, Verdict};
 use crate::trial::plant::TrialPlant;
@@ -73,6 +77,15 @@ pub struct ConsoleArgs {
     /// Controller: `generalized` or `thesis` (see `wmra trial --method`).
     #[arg(long, default_value = "generalized", value_parser = ["generalized", "thesis"])]
     pub method: String,
+    /// The live view in the Foxglove app, beside the page.
+    #[command(flatten)]
+    pub live: LiveArgs,
+}
+
+/// The Foxglove live view of every run, and the runs' description.
+struct Live<'a> {
+    server: &'a LiveServer,
+    info: &'a RunInfo,
 }
 
 fn usage(flag: &str, problem: impl std::fmt::Display) -> CliError {
@@ -144,6 +157,7 @@ fn run_once<P: TrialPlant>(
     setup: TrialSetup,
     speed: Option<f64>,
     interrupted: &Arc<AtomicBool>,
+    live: Option<&Live<'_>>,
 ) -> (bool, String) {
     if let Some((_, goal)) = setup.frames.first() {
         match jpeg(goal) {
@@ -161,6 +175,18 @@ fn run_once<P: TrialPlant>(
             Err(e) => tracing::warn!(error = %e, "console: the goal image did not encode"),
         }
     }
+    let period_s = plant.robot().config().control_period_s;
+    let mut recorder = live.and_then(|l| {
+        let (_, goal) = setup.frames.first()?;
+        let controller = ControllerSetup::new(&setup.config, goal, period_s);
+        let sinks = Sinks {
+            file: None,
+            live: Some(l.server),
+        };
+        Recorder::create(sinks, model, l.info, &controller)
+            .map_err(|e| tracing::warn!(error = %e, "console: no live view of this run"))
+            .ok()
+    });
     let TrialSetup {
         scenario,
         goal,
@@ -168,7 +194,9 @@ fn run_once<P: TrialPlant>(
         task,
         ..
     } = setup;
-    let period_s = plant.robot().config().control_period_s;
+    let mut ground_truth = recorder
+        .as_ref()
+        .map(|r| GroundTruth::new(r.context(), &scenario, model.chair.wheel_radius_m));
     let mut session = Session::new(model, task, period_s);
     let mut operator = WebOperator::new(hub);
     let mut live = LiveView::new(hub, model);
@@ -178,14 +206,30 @@ fn run_once<P: TrialPlant>(
         hub,
         interrupted: interrupted.clone(),
     };
-    let mut observers: Vec<&mut dyn Observer<P>> = vec![&mut live];
-    if let Some(p) = pacer.as_mut() {
-        observers.push(p);
-    }
     hub.set_status(None);
-    let end = session.run(plant, &mut operator, &mut observers, &mut judge);
+    let end = {
+        let mut recorded;
+        let op: &mut dyn Operator<P> = match &recorder {
+            Some(r) => {
+                recorded = r.operator(&mut operator);
+                &mut recorded
+            }
+            None => &mut operator,
+        };
+        let mut observers: Vec<&mut dyn Observer<P>> = vec![&mut live];
+        if let Some(p) = pacer.as_mut() {
+            observers.push(p);
+        }
+        if let Some(r) = recorder.as_mut() {
+            observers.push(r);
+        }
+        if let Some(g) = ground_truth.as_mut() {
+            observers.push(g);
+        }
+        session.run(plant, op, &mut observers, &mut judge)
+    };
     let t = session.t_s();
-    match end {
+    let outcome = match end {
         End::Fault(e) => (false, format!("fault at {t:.1} s: {e}")),
         End::GaveUp(reason) => (false, format!("the operator gave up: {reason}")),
         End::Judged(Ended::Restart) => (false, format!("started again at {t:.1} s")),
@@ -209,7 +253,14 @@ fn run_once<P: TrialPlant>(
                 Some((cause, detail)) => (false, format!("FAILED ({cause:?}): {detail}")),
             }
         }
+    };
+    if let Some(r) = recorder {
+        // Without a file there is nothing to report; the end goes to /log.
+        if let Err(e) = r.finish(&outcome.1) {
+            tracing::warn!(error = %e, "console: the live view's run did not finish");
+        }
     }
+    outcome
 }
 
 /// Runs the task again and again, as the person asks, on plants made by `start` (given the
@@ -219,13 +270,14 @@ fn serve_runs<P: TrialPlant>(
     hub: &Arc<Hub>,
     speed: Option<f64>,
     interrupted: &Arc<AtomicBool>,
+    live: Option<&Live<'_>>,
     mut start: impl FnMut(Option<P>) -> Result<(P, TrialSetup), TrialError>,
 ) -> Result<(), CliError> {
     let mut previous = None;
     loop {
         hub.set_status(Some(&ServerMessage::Starting));
         let (mut plant, setup) = start(previous.take()).map_err(|e| usage("--scene", e))?;
-        let (success, text) = run_once(model, hub, &mut plant, setup, speed, interrupted);
+        let (success, text) = run_once(model, hub, &mut plant, setup, speed, interrupted, live);
         eprintln!("console: {text}");
         hub.set_status(Some(&ServerMessage::Outcome { success, text }));
         previous = Some(plant);
@@ -249,10 +301,11 @@ fn sim_runs(
     opts: &TrialOptions,
     speed: f64,
     interrupted: &Arc<AtomicBool>,
+    live: Option<&Live<'_>>,
 ) -> Result<(), CliError> {
     let base = Scenario::load(scene)?;
     let base_dir = scene.parent().map(PathBuf::from).unwrap_or_default();
-    serve_runs(model, hub, Some(speed), interrupted, |previous| {
+    serve_runs(model, hub, Some(speed), interrupted, live, |previous| {
         let rig = match previous.and_then(|p: crate::trial::runner::SimPlant| p.into_rig()) {
             Some(rig) => rig,
             None => CameraRig::new(model, &base, &base_dir)?,
@@ -262,7 +315,7 @@ fn sim_runs(
 }
 
 /// Serves the console until Ctrl-C.
-pub fn run(model: RobotModel, args: &ConsoleArgs) -> Result<(), CliError> {
+pub fn run(model: RobotModel, model_args: &ModelArgs, args: &ConsoleArgs) -> Result<(), CliError> {
     if !(args.speed.is_finite() && args.speed > 0.0 && args.speed <= 100.0) {
         return Err(usage(
             "--speed",
@@ -355,12 +408,49 @@ pub fn run(model: RobotModel, args: &ConsoleArgs) -> Result<(), CliError> {
         ctrlc::set_handler(move || flag.store(true, Ordering::SeqCst))
             .map_err(|e| usage("Ctrl-C", e))?;
     }
+    let server = args.live.start()?;
+    let info = match &server {
+        Some(_) => {
+            let kind = if hw.is_some() {
+                RunKind::Hil
+            } else {
+                RunKind::Sim
+            };
+            let mut info = model_args.run_info(kind)?;
+            info.seed = Some(opts.seed);
+            info.scene = match &hw {
+                Some((hw, dir)) => hw.emulator.as_ref().map(|e| dir.join(&e.scene)),
+                None => Some(args.scene.clone()),
+            };
+            Some(info)
+        }
+        None => None,
+    };
+    let live = server
+        .as_ref()
+        .zip(info.as_ref())
+        .map(|(server, info)| Live { server, info });
     let result = match hw {
-        Some((hw, dir)) => serve_runs(&model, &hub, None, &interrupted, |previous| {
-            drop(previous);
-            start_hil(&model, &hw, &dir, &opts)
-        }),
-        None => sim_runs(&model, &hub, &args.scene, &opts, args.speed, &interrupted),
+        Some((hw, dir)) => serve_runs(
+            &model,
+            &hub,
+            None,
+            &interrupted,
+            live.as_ref(),
+            |previous| {
+                drop(previous);
+                start_hil(&model, &hw, &dir, &opts)
+            },
+        ),
+        None => sim_runs(
+            &model,
+            &hub,
+            &args.scene,
+            &opts,
+            args.speed,
+            &interrupted,
+            live.as_ref(),
+        ),
     };
     runtime.shutdown_timeout(Duration::from_millis(500));
     result
