@@ -11,8 +11,10 @@ use wmra::backend::hw::HwConfig;
 use wmra::backend::sim::scene::Scenario;
 use wmra::backend::sim::CameraConfig;
 use wmra::model::RobotModel;
+use wmra::record::messages::ControllerRecord;
 use wmra::record::{
     replay, topics, ControllerSetup, RecordError, Recorder, Recording, RunFile, RunInfo, RunKind,
+    Sinks,
 };
 use wmra::trial::hil::run_hil_trial_recorded;
 use wmra::trial::runner::{run_trial_recorded, RecordTo, TrialOptions, TrialOutcome};
@@ -31,7 +33,7 @@ fn kitchen_trial(path: Option<&Path>) -> TrialOutcome {
     let opts = TrialOptions::standard(scenario.seed, CameraConfig::thesis(&k));
     let mut info = RunInfo::bundled(RunKind::Sim).unwrap();
     info.scene = Some(scene);
-    let to = path.map(|path| RecordTo { path, info: &info });
+    let to = path.map(|path| RecordTo::file(path, &info));
     run_trial_recorded(
         &model,
         &scenario,
@@ -96,10 +98,7 @@ fn a_short_hardware_in_the_loop_run_replays_bit_identically() {
     let mut info = RunInfo::bundled(RunKind::Hil).unwrap();
     info.hw_config = Some(RunFile::read(&config).unwrap());
     let path = dir().join("hil/run.mcap");
-    let to = RecordTo {
-        path: &path,
-        info: &info,
-    };
+    let to = RecordTo::file(&path, &info);
     // Under load the emulated devices may fault the run early; what was recorded must still
     // replay exactly.
     run_hil_trial_recorded(&model, &hw, &root.join("tests"), &opts, Some(to)).unwrap();
@@ -241,6 +240,52 @@ fn every_channel_has_a_protobuf_schema_foxglove_knows_and_the_counts_add_up() {
 }
 
 #[test]
+fn the_controller_topic_carries_the_distance_cues_and_the_zones() {
+    let (path, _) = kitchen();
+    let bytes = std::fs::read(path).unwrap();
+    let states: Vec<ControllerRecord> = mcap::MessageStream::new(&bytes)
+        .unwrap()
+        .map(Result::unwrap)
+        .filter(|m| m.channel.topic == topics::CONTROLLER)
+        .map(|m| ControllerRecord::decode(&m.data[..]).unwrap())
+        .collect();
+    let approach: Vec<_> = states.iter().filter(|s| s.phase == "approach").collect();
+    assert!(!approach.is_empty());
+    // Every approach tick that commanded motion has its field: 8 zones, the goal in one.
+    let steered: Vec<_> = approach.iter().filter(|s| !s.w_x.is_nan()).collect();
+    assert!(!steered.is_empty());
+    for s in &steered {
+        assert_eq!(s.zone_heading_rad.len(), 8, "t {}", s.t_s);
+        assert_eq!(s.zone_free_m.len(), 8);
+        assert_eq!(s.zone_repulsion.len(), 8);
+        assert!((0..8).contains(&s.goal_zone), "{}", s.goal_zone);
+        assert_eq!(
+            s.zone_heading_rad[s.goal_zone as usize].to_bits(),
+            s.goal_heading_rad.to_bits()
+        );
+        assert!(s.steering == "heading" || s.steering == "blocked");
+        assert!(s.zone_repulsion.iter().all(|r| r.is_finite() && *r >= 0.0));
+    }
+    // The cues come with the tracked frames; near the goal both cues read, near each other.
+    let with_cues: Vec<_> = approach
+        .iter()
+        .filter(|s| !s.cue_visual_m.is_nan())
+        .collect();
+    assert!(with_cues.len() > 10, "{} ticks with cues", with_cues.len());
+    let last = with_cues.last().unwrap();
+    assert!(
+        last.cue_ir_m.is_finite() && last.cue_ir_m < 1.0,
+        "{}",
+        last.cue_ir_m
+    );
+    assert!(last.distance_m.is_finite() && last.distance_m < 1.0);
+    // Outside the approach there is no field (the tick that began the grasp still had one).
+    let grasp = states.iter().rev().find(|s| s.phase == "grasp").unwrap();
+    assert!(grasp.zone_heading_rad.is_empty() && grasp.goal_zone == -1);
+    assert!(grasp.steering.is_empty() && grasp.cue_ir_m.is_nan());
+}
+
+#[test]
 fn a_file_that_is_not_a_recording_is_named_in_the_error() {
     let d = dir().join("bad");
     std::fs::create_dir_all(&d).unwrap();
@@ -269,7 +314,11 @@ fn a_file_that_is_not_a_recording_is_named_in_the_error() {
     };
     let empty = d.join("empty.mcap");
     let info = RunInfo::bundled(RunKind::Sim).unwrap();
-    Recorder::create(&empty, &model, &info, &setup)
+    let sinks = Sinks {
+        file: Some(&empty),
+        live: None,
+    };
+    Recorder::create(sinks, &model, &info, &setup)
         .unwrap()
         .finish("nothing")
         .unwrap();

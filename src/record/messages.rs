@@ -330,28 +330,73 @@ pub struct IrRecord {
 }
 
 /// `/controller`: the task's state after a tick, for plots.
-#[derive(Clone, PartialEq, foxglove::Encode)]
+#[derive(Clone, PartialEq, foxglove::Encode, prost::Message)]
 pub struct ControllerRecord {
     /// Time of the tick's observation (s, backend clock).
+    #[prost(double, tag = "1")]
     pub t_s: f64,
     /// The phase's name.
+    #[prost(string, tag = "2")]
     pub phase: String,
     /// The halt's cause while halted, else empty.
+    #[prost(string, tag = "3")]
     pub halt: String,
     /// The approach weight w_x of this tick (eq. 3.1), NaN outside the approach.
+    #[prost(double, tag = "4")]
     pub w_x: f64,
     /// The approach weight w_phi of this tick (eq. 3.3), NaN outside the approach.
+    #[prost(double, tag = "5")]
     pub w_phi: f64,
     /// The arm weight of this tick (eq. 3.4), NaN outside the approach.
+    #[prost(double, tag = "6")]
     pub w_arm: f64,
     /// The commanded tool twist of this tick `[vx, vy, vz, wx, wy, wz]` (m/s, rad/s), empty
     /// when the task logged none.
+    #[prost(double, repeated, packed = "false", tag = "7")]
     pub tool_twist: Vec<f64>,
     /// The IBVS feature error norm of the latest matched frame (normalized image units), NaN
     /// before the grasp's first match.
+    #[prost(double, tag = "8")]
     pub ibvs_error: f64,
     /// True while IBVS servos to the pre-grasp standoff.
+    #[prost(bool, tag = "9")]
     pub ibvs_standoff: bool,
+    /// The controller's distance estimate (m, camera to goal face), NaN before a cue.
+    #[prost(double, tag = "10")]
+    pub distance_m: f64,
+    /// The IR cue of this tick's tracked approach frame: the gripper sensor's output through
+    /// its model (m), NaN beyond its range or on a tick without one.
+    #[prost(double, tag = "11")]
+    pub cue_ir_m: f64,
+    /// The visual cue of this tick's tracked approach frame: the distance from the goal's
+    /// apparent size (m), NaN when it gave none or on a tick without one.
+    #[prost(double, tag = "12")]
+    pub cue_visual_m: f64,
+    /// The potential field's zone headings this approach tick (rad, base_link; the goal's
+    /// own heading for its zone), empty outside the approach.
+    #[prost(double, repeated, packed = "false", tag = "13")]
+    pub zone_heading_rad: Vec<f64>,
+    /// Each zone's free distance (m), NaN with nothing in the way.
+    #[prost(double, repeated, packed = "false", tag = "14")]
+    pub zone_free_m: Vec<f64>,
+    /// Each zone's repulsion (dimensionless).
+    #[prost(double, repeated, packed = "false", tag = "15")]
+    pub zone_repulsion: Vec<f64>,
+    /// The zone the goal lies in, -1 outside the approach.
+    #[prost(sint32, tag = "16")]
+    pub goal_zone: i32,
+    /// The goal's bearing from the chair (rad, base_link), NaN outside the approach.
+    #[prost(double, tag = "17")]
+    pub goal_heading_rad: f64,
+    /// The field's decision: `heading`, `blocked`, or empty outside the approach.
+    #[prost(string, tag = "18")]
+    pub steering: String,
+    /// The chosen heading (rad, base_link), NaN unless `heading`.
+    #[prost(double, tag = "19")]
+    pub steering_heading_rad: f64,
+    /// The side of the goal kept to while avoiding: `left`, `right`, or empty.
+    #[prost(string, tag = "20")]
+    pub side: String,
 }
 
 #[cfg(test)]
@@ -439,6 +484,45 @@ mod tests {
             round_trip(&r);
             assert_eq!(r.answer(), Ok(a));
         }
+    }
+
+    #[test]
+    fn controller_state_round_trips() {
+        let nan = f64::NAN;
+        let r = ControllerRecord {
+            t_s: 2.5,
+            phase: "approach".into(),
+            halt: String::new(),
+            w_x: 0.7,
+            w_phi: 0.2,
+            w_arm: 0.1,
+            tool_twist: vec![0.1, 0.0, -0.0, 0.0, 0.0, 0.3],
+            ibvs_error: 0.5,
+            ibvs_standoff: true,
+            distance_m: 1.25,
+            cue_ir_m: 0.8,
+            cue_visual_m: 1.5,
+            zone_heading_rad: vec![-1.0, -0.5, 0.1, 0.5],
+            zone_free_m: vec![0.5, 1.0, 2.0, 0.25],
+            zone_repulsion: vec![0.0, 1.0, 2.0, 3.0],
+            goal_zone: 2,
+            goal_heading_rad: 0.1,
+            steering: "heading".into(),
+            steering_heading_rad: -0.5,
+            side: "right".into(),
+        };
+        round_trip(&r);
+        // NaN (none) and -1 (no zone) survive too, bit for bit.
+        let none = ControllerRecord {
+            cue_ir_m: nan,
+            goal_zone: -1,
+            ..r
+        };
+        let mut buf = Vec::new();
+        Encode::encode(&none, &mut buf).expect("encodes");
+        let back = ControllerRecord::decode(buf.as_slice()).expect("decodes");
+        assert_eq!(back.cue_ir_m.to_bits(), nan.to_bits());
+        assert_eq!(back.goal_zone, -1);
     }
 
     #[test]

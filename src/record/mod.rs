@@ -30,10 +30,10 @@ pub mod tf;
 pub use divergence::{first_divergence, Divergence, RunPrint};
 pub use error::RecordError;
 pub use fingerprint::{Fingerprint, Fingerprinter, Stream, TickHashes};
+pub use live::LiveServer;
 pub use meta::{
     ControllerSetup, RunFile, RunInfo, RunKind, ATTACH_GOAL, ATTACH_HW, ATTACH_SENSORS, ATTACH_URDF,
 };
 pub use reader::{Recording, Tick};
-pub use live::LiveServer;
 pub use recorder::{log_time_ns, png, topics, RecordStats, Recorder, RecordingOperator, Sinks};
 pub use replay::{describe, replay, Difference, ReplayReport};

@@ -27,6 +27,7 @@ use crate::backend::ir_model::IrSensorModel;
 use crate::backend::{CameraFrame, Observation};
 use crate::control::odometry::Odometry;
 use crate::control::operator::{Answer, Operator, Prompt};
+use crate::control::potential_field::{Side, Steering};
 use crate::control::session::{Cycle, Observer, Step};
 use crate::control::task::{Phase, TaskMachine};
 use crate::model::{CameraIntrinsics, RobotModel};
@@ -439,6 +440,24 @@ impl<P: ?Sized> Observer<P> for Recorder<'_> {
         let same = |row_t: f64| row_t.to_bits() == t_s.to_bits();
         let weights = task.weights_log().last().filter(|w| same(w.t_s));
         let twist = task.velocities_log().last().filter(|v| same(v.t_s));
+        let cues = task.latest_cues().filter(|c| same(c.t_s));
+        let field = task.latest_field().filter(|f| same(f.t_s));
+        let nan = |v: Option<f64>| v.unwrap_or(f64::NAN);
+        let (steering, steering_heading_rad, side) = match field.map(|f| f.steering) {
+            Some(Steering::Heading {
+                heading_rad, side, ..
+            }) => (
+                "heading",
+                heading_rad,
+                match side {
+                    Some(Side::Left) => "left",
+                    Some(Side::Right) => "right",
+                    None => "",
+                },
+            ),
+            Some(Steering::Blocked) => ("blocked", f64::NAN, ""),
+            None => ("", f64::NAN, ""),
+        };
         let state = ControllerRecord {
             t_s,
             phase: task.phase().name().to_string(),
@@ -452,6 +471,17 @@ impl<P: ?Sized> Observer<P> for Recorder<'_> {
             tool_twist: twist.map_or(Vec::new(), |v| v.twist.to_vec()),
             ibvs_error: task.ibvs_error().unwrap_or(f64::NAN),
             ibvs_standoff: task.ibvs_at_standoff_stage(),
+            distance_m: nan(task.distance_estimate_m()),
+            cue_ir_m: nan(cues.and_then(|c| c.ir_m)),
+            cue_visual_m: nan(cues.and_then(|c| c.visual_m)),
+            zone_heading_rad: field.map_or(Vec::new(), |f| f.field.heading_rad.to_vec()),
+            zone_free_m: field.map_or(Vec::new(), |f| f.field.free_m.map(nan).to_vec()),
+            zone_repulsion: field.map_or(Vec::new(), |f| f.field.repulsion.to_vec()),
+            goal_zone: field.map_or(-1, |f| f.field.goal_zone as i32),
+            goal_heading_rad: nan(field.map(|f| f.goal_heading_rad)),
+            steering: steering.to_string(),
+            steering_heading_rad,
+            side: side.to_string(),
         };
         self.controller.log_with_time(&state, t);
         if let Step::Refused(e) = cycle.step {

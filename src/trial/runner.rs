@@ -27,8 +27,7 @@ use crate::control::session::{End, Observer, Plant, Session};
 use crate::control::task::{HaltReason, Phase, TaskConfig, TaskMachine};
 use crate::model::RobotModel;
 use crate::record::{
-    ControllerSetup, Fingerprinter, RecordError, RecordStats, Recorder, RunInfo, Sinks,
-    TickHashes,
+    ControllerSetup, Fingerprinter, RecordError, RecordStats, Recorder, RunInfo, Sinks, TickHashes,
 };
 use crate::vision::GoalImage;
 

@@ -3,6 +3,7 @@
 
 use super::machine::TaskMachine;
 use super::phase::{HaltReason, Phase};
+use super::view::{DistanceCues, FieldState};
 use crate::backend::{Command, GripperCommand, Observation};
 use crate::control::approach::{approach_step, ApproachInput};
 use crate::control::distance::distance_from_ellipse;
@@ -58,6 +59,12 @@ impl TaskMachine {
                             "distance cues"
                         );
                         self.distance.update(volts, visual);
+                        self.cues = Some(DistanceCues {
+                            t_s: obs.t_s,
+                            ir_volts: volts,
+                            ir_m: self.distance.ir_distance_m(volts),
+                            visual_m: visual,
+                        });
                         self.frame_intrinsics = Some(k);
                     }
                 }
@@ -105,6 +112,12 @@ impl TaskMachine {
         let Some(out) = approach_step(model, &input, &self.config.approach) else {
             return Command::stop();
         };
+        self.field_state = Some(FieldState {
+            t_s: obs.t_s,
+            goal_heading_rad: out.goal_heading_rad,
+            field: out.field,
+            steering: out.steering,
+        });
         tracing::debug!(
             t_s = obs.t_s,
             z_m = z,

@@ -8,6 +8,7 @@ use nalgebra::{Isometry3, Vector3};
 use super::config::TaskConfig;
 use super::phase::{Phase, Transition};
 use super::sift_cadence::SiftCadence;
+use super::view::{DistanceCues, FieldState};
 use crate::backend::ir_model::IrSensorModel;
 use crate::backend::safety::KeepOutShapes;
 use crate::backend::{Command, GripperCommand, Observation};
@@ -116,6 +117,10 @@ pub struct TaskMachine {
     /// The user's and the chair's keep-out volumes the generalized method keeps the arm clear
     /// of by its self-motion (`None` for the thesis's method, or without volumes).
     pub(super) keep_clear: Option<KeepOutShapes>,
+    /// What the latest tracked approach frame fed the distance estimate (for the view).
+    pub(super) cues: Option<DistanceCues>,
+    /// The latest approach cycle's potential field (for the view).
+    pub(super) field_state: Option<FieldState>,
 }
 
 impl TaskMachine {
@@ -202,6 +207,8 @@ impl TaskMachine {
             region_settled: 0,
             self_regions,
             keep_clear,
+            cues: None,
+            field_state: None,
         })
     }
 

@@ -23,3 +23,4 @@ mod view;
 pub use config::TaskConfig;
 pub use machine::TaskMachine;
 pub use phase::{HaltReason, Phase, Transition};
+pub use view::{DistanceCues, FieldState};
