@@ -38,10 +38,7 @@ fn main() {
     let path = dir.join("run.mcap");
     let mut rig = None;
     let mut trial = |record: bool| {
-        let to = record.then_some(RecordTo {
-            path: &path,
-            info: &info,
-        });
+        let to = record.then_some(RecordTo::file(&path, &info));
         let started = Instant::now();
         let outcome = run_trial_recorded(
             &model,

@@ -30,10 +30,9 @@ fn out_dir(name: &str) -> PathBuf {
     std::env::temp_dir().join(format!("wmra-live-test-{}-{name}", std::process::id()))
 }
 
-/// `wmra trial ARGS` with its stderr's lines sent to the receiver as they come.
-fn trial(args: &[&str]) -> (Proc, mpsc::Receiver<String>) {
+/// `wmra ARGS` with its stderr's lines sent to the receiver as they come.
+fn wmra(args: &[&str]) -> (Proc, mpsc::Receiver<String>) {
     let mut child = Command::new(env!("CARGO_BIN_EXE_wmra"))
-        .arg("trial")
         .args(args)
         .stdout(Stdio::null())
         .stderr(Stdio::piped())
@@ -95,14 +94,12 @@ async fn watch(url: &str, want: usize) -> Seen {
                     }
                 }
             }
-            Message::Binary(b) => {
-                // Message data: opcode 1, subscription id (u32 LE), log time (u64 LE), payload.
-                if b.len() > 13 && b[0] == 1 && b[1..5] == 1u32.to_le_bytes() {
-                    seen.joints_ns
-                        .push(u64::from_le_bytes(b[5..13].try_into().unwrap()));
-                    if seen.joints_ns.len() >= want {
-                        break;
-                    }
+            // Message data: opcode 1, subscription id (u32 LE), log time (u64 LE), payload.
+            Message::Binary(b) if b.len() > 13 && b[0] == 1 && b[1..5] == 1u32.to_le_bytes() => {
+                seen.joints_ns
+                    .push(u64::from_le_bytes(b[5..13].try_into().unwrap()));
+                if seen.joints_ns.len() >= want {
+                    break;
                 }
             }
             Message::Close(_) => break,
@@ -123,14 +120,12 @@ async fn watch(url: &str, want: usize) -> Seen {
     seen
 }
 
-#[test]
-fn a_trial_serves_its_topics_live_while_it_records() {
-    let out = out_dir("trial");
-    let (mut child, lines) = trial(&["--foxglove", "127.0.0.1:0", "--out", out.to_str().unwrap()]);
+/// Reads the live view's URL from `lines` and [`watch`]es it for `want` `/joints` messages.
+fn watch_printed(lines: &mpsc::Receiver<String>, want: usize) -> Seen {
     let url = loop {
         let line = lines
             .recv_timeout(Duration::from_secs(60))
-            .expect("the trial prints the live view's URL");
+            .expect("wmra prints the live view's URL");
         if let Some(rest) = line.strip_prefix("foxglove: live view at ") {
             break rest.split_whitespace().next().unwrap().to_string();
         }
@@ -140,11 +135,24 @@ fn a_trial_serves_its_topics_live_while_it_records() {
         .enable_all()
         .build()
         .unwrap();
-    let seen = runtime.block_on(async {
-        tokio::time::timeout(Duration::from_secs(120), watch(&url, 5))
+    runtime.block_on(async {
+        tokio::time::timeout(Duration::from_secs(120), watch(&url, want))
             .await
             .expect("the live view streams within 2 min")
-    });
+    })
+}
+
+#[test]
+fn a_trial_serves_its_topics_live_while_it_records() {
+    let out = out_dir("trial");
+    let (mut child, lines) = wmra(&[
+        "trial",
+        "--foxglove",
+        "127.0.0.1:0",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let seen = watch_printed(&lines, 5);
     let schema = |topic: &str| {
         seen.channels
             .iter()
@@ -170,6 +178,26 @@ fn a_trial_serves_its_topics_live_while_it_records() {
     let rec = wmra::record::Recording::open(&out.join("run.mcap")).unwrap();
     assert!(!rec.ticks.is_empty());
     let _ = std::fs::remove_dir_all(&out);
+}
+
+#[test]
+fn the_console_serves_its_run_live() {
+    let (_child, lines) = wmra(&[
+        "console",
+        "--bind",
+        "127.0.0.1:0",
+        "--foxglove",
+        "127.0.0.1:0",
+    ]);
+    // The run waits for the person's click; the loop (and its topics) runs meanwhile.
+    let seen = watch_printed(&lines, 2);
+    for topic in ["/joints", "/command", "/camera/eye", "/ground_truth"] {
+        assert!(
+            seen.channels.iter().any(|(_, t, _)| t == topic),
+            "{topic} not advertised"
+        );
+    }
+    assert_eq!(seen.joints_ns.len(), 2, "/joints did not stream");
 }
 
 /// The stderr of `wmra trial ARGS`, which must fail.

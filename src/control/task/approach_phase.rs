@@ -1,9 +1,9 @@
 //! The approach phase (thesis chapter 3): the chair and the arm drive toward the goal on its
 //! tracked centroid and the distance cues, steered round obstacles by the potential field.
 
+use super::approach_state::{DistanceCues, FieldState};
 use super::machine::TaskMachine;
 use super::phase::{HaltReason, Phase};
-use super::view::{DistanceCues, FieldState};
 use crate::backend::{Command, GripperCommand, Observation};
 use crate::control::approach::{approach_step, ApproachInput};
 use crate::control::distance::distance_from_ellipse;

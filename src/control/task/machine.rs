@@ -5,10 +5,10 @@ use std::collections::VecDeque;
 
 use nalgebra::{Isometry3, Vector3};
 
+use super::approach_state::{DistanceCues, FieldState};
 use super::config::TaskConfig;
 use super::phase::{Phase, Transition};
 use super::sift_cadence::SiftCadence;
-use super::view::{DistanceCues, FieldState};
 use crate::backend::ir_model::IrSensorModel;
 use crate::backend::safety::KeepOutShapes;
 use crate::backend::{Command, GripperCommand, Observation};

@@ -7,6 +7,7 @@
 //! sequences them in `machine`.
 
 mod approach_phase;
+mod approach_state;
 mod arm_motion;
 mod close_phase;
 mod config;
@@ -20,7 +21,7 @@ mod selection_phase;
 mod sift_cadence;
 mod view;
 
+pub use approach_state::{DistanceCues, FieldState};
 pub use config::TaskConfig;
 pub use machine::TaskMachine;
 pub use phase::{HaltReason, Phase, Transition};
-pub use view::{DistanceCues, FieldState};
