@@ -19,6 +19,7 @@ mod divergence;
 mod error;
 pub mod fingerprint;
 pub mod images;
+pub mod live;
 pub mod messages;
 pub mod meta;
 mod reader;
@@ -29,9 +30,10 @@ pub mod tf;
 pub use divergence::{first_divergence, Divergence, RunPrint};
 pub use error::RecordError;
 pub use fingerprint::{Fingerprint, Fingerprinter, Stream, TickHashes};
+pub use live::LiveServer;
 pub use meta::{
     ControllerSetup, RunFile, RunInfo, RunKind, ATTACH_GOAL, ATTACH_HW, ATTACH_SENSORS, ATTACH_URDF,
 };
 pub use reader::{Recording, Tick};
-pub use recorder::{log_time_ns, png, topics, RecordStats, Recorder, RecordingOperator};
+pub use recorder::{log_time_ns, png, topics, RecordStats, Recorder, RecordingOperator, Sinks};
 pub use replay::{describe, replay, Difference, ReplayReport};

@@ -1,7 +1,9 @@
-//! What a live view (the operator console) may read of the task machine: the tracker's latest
-//! ellipse, the latest SIFT matches and the distance estimate. Read-only: nothing here changes
-//! what the controller does.
+//! What a live view (the operator console, the recording's `/controller`) may read of the
+//! task machine: the tracker's latest ellipse, the latest SIFT matches, the distance estimate
+//! and its cues, and the potential field's zones. Read-only: nothing here changes what the
+//! controller does.
 
+use super::approach_state::{DistanceCues, FieldState};
 use super::TaskMachine;
 use crate::vision::{MatchedPair, Track};
 
@@ -25,5 +27,15 @@ impl TaskMachine {
     /// arrived since the selection.
     pub fn distance_estimate_m(&self) -> Option<f64> {
         self.distance.estimate_m()
+    }
+
+    /// The distance cues of the latest tracked approach frame.
+    pub fn latest_cues(&self) -> Option<&DistanceCues> {
+        self.cues.as_ref()
+    }
+
+    /// The potential field of the latest approach cycle.
+    pub fn latest_field(&self) -> Option<&FieldState> {
+        self.field_state.as_ref()
     }
 }
