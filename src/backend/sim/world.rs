@@ -768,13 +768,7 @@ impl SimWorld {
         let mut out: Vec<(String, String, f64)> = Vec::new();
         for (a, link) in colliders(moving) {
             for (b, user_link) in colliders(user) {
-                let d = rapier3d::parry::query::distance(
-                    a.position(),
-                    a.shape(),
-                    b.position(),
-                    b.shape(),
-                )
-                .map_or(0.0, |d| f64::from(d.distance));
+                let d = collider_gap_m(a, b);
                 match out.iter_mut().find(|(l, _, _)| l == link) {
                     Some(entry) if d < entry.2 => *entry = (link.clone(), user_link.clone(), d),
                     Some(_) => {}
@@ -821,13 +815,7 @@ impl SimWorld {
                 else {
                     continue;
                 };
-                let d = rapier3d::parry::query::distance(
-                    a.position(),
-                    a.shape(),
-                    b.position(),
-                    b.shape(),
-                )
-                .map_or(0.0, |d| f64::from(d.distance));
+                let d = collider_gap_m(a, b);
                 if best
                     .as_ref()
                     .is_none_or(|(l, e)| d < *e || (d == *e && user_link < l))
@@ -930,4 +918,10 @@ impl SimWorld {
             self.ir[k].sim.sample(t, nearest, rng);
         }
     }
+}
+
+/// The gap between two colliders (m; 0 when they touch or overlap).
+fn collider_gap_m(a: &Collider, b: &Collider) -> f64 {
+    rapier3d::parry::query::distance(a.position(), a.shape(), b.position(), b.shape())
+        .map_or(0.0, |d| f64::from(d.distance))
 }
