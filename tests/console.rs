@@ -289,6 +289,38 @@ impl Watcher {
         }
     }
 
+    /// Takes control and keeps the heartbeat going; the first state that names a holder.
+    async fn take_control(&self) -> Value {
+        self.send(json!({"type": "take_control"}));
+        self.beat();
+        self.wait_state(0, "a holder", Duration::from_secs(60), |s| {
+            !s["holder"].is_null()
+        })
+        .await
+    }
+
+    /// Waits up to 20 s for `n` video frames; `source` names where they come from.
+    async fn wait_frames(&self, n: usize, source: &str) {
+        let deadline = Instant::now() + Duration::from_secs(20);
+        while self.frames.load(Ordering::SeqCst) < n {
+            assert!(Instant::now() < deadline, "no frames from {source}");
+            tokio::time::sleep(Duration::from_millis(100)).await;
+        }
+    }
+
+    /// Releases the latched stop and waits for the robot to move again: the moving state.
+    async fn release_until_moving(&self) -> Value {
+        let before_release = self.states().len();
+        self.send(json!({"type": "release"}));
+        self.wait_state(
+            before_release,
+            "motion after the release",
+            Duration::from_secs(20),
+            |s| s["step"] != "held" && motion(s) > 0.02,
+        )
+        .await
+    }
+
     /// Clicks the goal's projected centre at 320x240 (then a little above and below it) until
     /// a click starts the approach, and waits for the robot to move in it.
     async fn click_goal_until_moving(&self, model: &RobotModel) {
@@ -1007,27 +1039,13 @@ async fn the_hardware_path_runs_behind_the_same_console() {
         out.0.to_str().unwrap(),
     ]);
     let page = Watcher::connect(&url).await;
-    page.send(json!({"type": "take_control"}));
-    page.beat();
-    let id = page
-        .wait_state(0, "a holder", Duration::from_secs(60), |s| {
-            !s["holder"].is_null()
-        })
-        .await["holder"]
-        .clone();
+    let id = page.take_control().await["holder"].clone();
     assert_eq!(
         page.of("welcome")[0]["id"],
         id,
         "the page did not get control"
     );
-    let deadline = Instant::now() + Duration::from_secs(20);
-    while page.frames.load(Ordering::SeqCst) < 5 {
-        assert!(
-            Instant::now() < deadline,
-            "no frames from the emulated camera"
-        );
-        tokio::time::sleep(Duration::from_millis(100)).await;
-    }
+    page.wait_frames(5, "the emulated camera").await;
     page.click_goal_until_moving(&model).await;
     let (before_stop, t_stop) = page.stop().await;
     page.wait_state(
@@ -1042,15 +1060,7 @@ async fn the_hardware_path_runs_behind_the_same_console() {
         t_stop,
         "hardware path STOP",
     );
-    let before_release = page.states().len();
-    page.send(json!({"type": "release"}));
-    page.wait_state(
-        before_release,
-        "motion after the release",
-        Duration::from_secs(20),
-        |s| s["step"] != "held" && motion(s) > 0.02,
-    )
-    .await;
+    page.release_until_moving().await;
     let faults = page.of("outcome");
     assert!(faults.is_empty(), "the run ended: {faults:?}");
 
@@ -1217,17 +1227,8 @@ async fn a_console_session_is_recorded_and_replays_bit_identically() {
         out.0.to_str().unwrap(),
     ]);
     let page = Watcher::connect(&url).await;
-    page.send(json!({"type": "take_control"}));
-    page.beat();
-    page.wait_state(0, "a holder", Duration::from_secs(60), |s| {
-        !s["holder"].is_null()
-    })
-    .await;
-    let deadline = Instant::now() + Duration::from_secs(20);
-    while page.frames.load(Ordering::SeqCst) < 3 {
-        assert!(Instant::now() < deadline, "no frames from the simulator");
-        tokio::time::sleep(Duration::from_millis(100)).await;
-    }
+    page.take_control().await;
+    page.wait_frames(3, "the simulator").await;
     page.click_goal_until_moving(&model).await;
     let (before_stop, t_stop) = page.stop().await;
     page.wait_state(
@@ -1237,16 +1238,7 @@ async fn a_console_session_is_recorded_and_replays_bit_identically() {
         |s| f(&s["t_s"]) > t_stop + 1.0,
     )
     .await;
-    let before_release = page.states().len();
-    page.send(json!({"type": "release"}));
-    let moving = page
-        .wait_state(
-            before_release,
-            "motion after the release",
-            Duration::from_secs(20),
-            |s| s["step"] != "held" && motion(s) > 0.02,
-        )
-        .await;
+    let moving = page.release_until_moving().await;
     let t_end = f(&moving["t_s"]);
     let status = interrupt(&mut console);
     assert!(status.success(), "the console exited with {status}");
