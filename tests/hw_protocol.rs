@@ -448,17 +448,28 @@ fn galil_abort_stops_and_the_next_jog_restarts() {
     assert_eq!(emulator.state().lock().unwrap().jogging, [true; 8]);
 }
 
-/// Galil's `AB` text: "If there is a program operating, AB also aborts the program unless a 1
-/// argument is specified". The client's abort stops motion and leaves the failsafe's thread.
-#[test]
-fn galil_abort_leaves_the_program_threads_running() {
+/// The emulated Galil with a looping program in thread 1 and every axis jogging.
+fn jogging_beside_a_program_in_thread_1() -> (GalilEmulator, Galil) {
     let (emulator, mut client) = galil();
     client.download("#LOOP\rWT 10\rJP #LOOP").unwrap();
     client.command("XQ #LOOP,1").unwrap();
     client.jog(&[10; 8]).unwrap();
+    (emulator, client)
+}
+
+/// Thread 1's `_XQ1`: the line it runs, -1 when stopped.
+fn thread_1_line(client: &mut Galil) -> f64 {
+    client.command("MG _XQ1").unwrap().parse().unwrap()
+}
+
+/// Galil's `AB` text: "If there is a program operating, AB also aborts the program unless a 1
+/// argument is specified". The client's abort stops motion and leaves the failsafe's thread.
+#[test]
+fn galil_abort_leaves_the_program_threads_running() {
+    let (emulator, mut client) = jogging_beside_a_program_in_thread_1();
     client.abort().unwrap();
     assert_eq!(emulator.state().lock().unwrap().jogging, [false; 8]);
-    let line: f64 = client.command("MG _XQ1").unwrap().parse().unwrap();
+    let line = thread_1_line(&mut client);
     assert!(
         line >= 0.0,
         "thread 1 still runs after the client's abort: {line}"
@@ -472,13 +483,10 @@ fn galil_abort_leaves_the_program_threads_running() {
 /// models the command reference's wording as recalled): the client names the axes.
 #[test]
 fn galil_stop_names_the_axes_and_leaves_the_program_threads_running() {
-    let (emulator, mut client) = galil();
-    client.download("#LOOP\rWT 10\rJP #LOOP").unwrap();
-    client.command("XQ #LOOP,1").unwrap();
-    client.jog(&[10; 8]).unwrap();
+    let (emulator, mut client) = jogging_beside_a_program_in_thread_1();
     client.stop().unwrap();
     assert_eq!(emulator.state().lock().unwrap().stop_code, [4; 8]);
-    let line: f64 = client.command("MG _XQ1").unwrap().parse().unwrap();
+    let line = thread_1_line(&mut client);
     assert!(
         line >= 0.0,
         "thread 1 still runs after the client's stop: {line}"
