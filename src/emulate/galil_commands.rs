@@ -679,8 +679,7 @@ mod tests {
         use crate::backend::hw::galil_failsafe::GalilFailsafe;
         use crate::backend::hw::HwConfig;
         let model = crate::model::RobotModel::load_default().unwrap();
-        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("urdf/hw.toml");
-        let config = HwConfig::load(&path, &model).unwrap();
+        let config = HwConfig::shipped(&model);
         let mut g = GalilState::default();
         assert_eq!(g.download(&GalilFailsafe::generate(&config).program), "::");
         assert_eq!(g.execute_line("SH;JG 5000,-5000;BG AB;XQ #WDOG,1"), "::::");

@@ -280,6 +280,15 @@ impl Check<'_> {
     }
 }
 
+#[cfg(test)]
+impl HwConfig {
+    /// The shipped `urdf/hw.toml`, validated against `model` (for unit tests).
+    pub(crate) fn shipped(model: &RobotModel) -> HwConfig {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("urdf/hw.toml");
+        HwConfig::load(&path, model).unwrap()
+    }
+}
+
 impl HwConfig {
     /// Reads and validates `file` against `model` (every IR sensor needs a channel).
     pub fn load(file: &Path, model: &RobotModel) -> Result<HwConfig, HwConfigError> {

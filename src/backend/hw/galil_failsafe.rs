@@ -161,13 +161,11 @@ fn thread_line(galil: &mut Galil, n: usize) -> Result<Option<f64>, GalilError> {
 mod tests {
     use super::*;
     use crate::model::RobotModel;
-    use std::path::Path;
 
     #[test]
     fn the_program_fits_the_controller_and_trips_after_the_watchdog() {
         let model = RobotModel::load_default().unwrap();
-        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("urdf/hw.toml");
-        let config = HwConfig::load(&path, &model).unwrap();
+        let config = HwConfig::shipped(&model);
         let f = GalilFailsafe::generate(&config);
         assert_eq!(f.misses, 10, "0.1 s watchdog at 10 ms polls");
         for line in f.program.split('\r') {
