@@ -48,6 +48,7 @@ fn report(i: u64) -> TrialReport {
             .map(|(k, p)| PhaseTime {
                 phase: p.to_string(),
                 t_s: t * k as f64 / 5.0,
+                reason: None,
             })
             .collect(),
         duration_s: t + 1.0,

@@ -243,7 +243,10 @@ pub fn run(model: RobotModel, model_args: &ModelArgs, args: &TrialArgs) -> Resul
         println!("cause: {c:?}: {}", r.detail);
     }
     for p in &r.phases {
-        println!("  {:>7.2} s  {}", p.t_s, p.phase);
+        match &p.reason {
+            Some(why) => println!("  {:>7.2} s  {} ({why})", p.t_s, p.phase),
+            None => println!("  {:>7.2} s  {}", p.t_s, p.phase),
+        }
     }
     println!("report: {}", args.out.join("report.json").display());
     if args.fingerprint_every.is_some() {

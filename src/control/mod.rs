@@ -6,6 +6,7 @@ pub mod approach;
 pub mod cartesian;
 pub mod distance;
 pub mod elbow;
+pub mod heading_watch;
 pub mod log;
 pub mod method;
 pub mod obstacle_map;

@@ -43,6 +43,9 @@ pub struct PhaseTime {
     pub phase: String,
     /// When it began (s).
     pub t_s: f64,
+    /// Why, for `halted`: the halt's named cause (absent for the other phases).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub reason: Option<String>,
 }
 
 /// The outcome of one trial.

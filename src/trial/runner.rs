@@ -120,7 +120,7 @@ fn cause_of(halt: &HaltReason) -> FailureCause {
         HaltReason::NoFeatures => FailureCause::NoFeatures,
         HaltReason::Blocked => FailureCause::Blocked,
         HaltReason::MissedGrasp => FailureCause::Dropped,
-        HaltReason::DeviceFault(_) => FailureCause::Fault,
+        HaltReason::DeviceFault(_) | HaltReason::HeadingDrift { .. } => FailureCause::Fault,
     }
 }
 
@@ -537,6 +537,10 @@ fn drive_inner<P: TrialPlant>(
             .map(|tr| PhaseTime {
                 phase: tr.to.name().to_string(),
                 t_s: tr.t_s,
+                reason: match &tr.to {
+                    Phase::Halted(h) => Some(format!("{h:?}")),
+                    _ => None,
+                },
             })
             .collect(),
         duration_s: t,

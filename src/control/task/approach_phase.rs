@@ -8,6 +8,7 @@ use crate::backend::{Command, GripperCommand, Observation};
 use crate::control::approach::{approach_step, ApproachInput};
 use crate::control::distance::distance_from_ellipse;
 use crate::control::elbow::elbow_lift_rates;
+use crate::control::heading_watch::HeadingDrift;
 use crate::control::log::WeightsRow;
 use crate::control::method::Method;
 use crate::control::potential_field::Steering;
@@ -135,6 +136,39 @@ impl TaskMachine {
         }
         self.approach_yaw_rad
             .get_or_insert(self.odometry.pose().yaw_rad + out.goal_heading_rad);
+        if self.config.method == Method::Generalized {
+            let estimate = self.distance.estimate_m().filter(|_| !self.hold_chair);
+            let drift = match estimate {
+                Some(z) => {
+                    self.heading
+                        .update(obs.t_s, self.odometry.pose(), out.goal_heading_rad, z)
+                }
+                None => {
+                    self.heading.clear();
+                    None
+                }
+            };
+            if let Some(HeadingDrift {
+                window_s,
+                drift_rad,
+                parallax_rad,
+            }) = drift
+            {
+                // The approach line, kept in the odometry frame, may have been placed by a
+                // slipping odometry: the next selection lays it again. (The mapped obstacles
+                // stay: dropped, the chair drove its base into a support it had mapped.)
+                self.approach_yaw_rad = None;
+                self.enter(
+                    obs.t_s,
+                    Phase::Halted(HaltReason::HeadingDrift {
+                        window_s,
+                        drift_rad,
+                        parallax_rad,
+                    }),
+                );
+                return Command::stop();
+            }
+        }
         // The grasp takes over at the threshold distance with the goal centred, and, while the
         // arm is lining the tool up on the approach line, only once it is on it.
         let grasp_m = self.config.approach.grasp_distance_m;

@@ -39,7 +39,7 @@ impl TaskMachine {
             }
             let tool = tool_pose(&model.arm, &obs.arm_q_rad);
             self.drawing_back = false;
-            self.lift_best = (f64::INFINITY, obs.t_s);
+            self.move_best = (f64::INFINITY, obs.t_s);
             self.lift_target = Some(Isometry3::from_parts(
                 Translation3::from(
                     tool.translation.vector + Vector3::z() * LIFT_M

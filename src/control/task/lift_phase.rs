@@ -26,8 +26,8 @@ const RETRACT_M: f64 = 0.25;
 /// out of the arm's reach (the goal was grasped with the arm stretched): the lift goes on to
 /// the next waypoint, which lies nearer the chair, instead of pressing at the joint limit.
 const LIFT_STALL_S: f64 = 2.0;
-/// Progress toward a lift waypoint that counts (m).
-const LIFT_PROGRESS_M: f64 = 0.002;
+/// Progress toward a lift waypoint (or the delivery pose) that counts (m).
+pub(super) const LIFT_PROGRESS_M: f64 = 0.002;
 
 impl TaskMachine {
     pub(super) fn hold_and_move(
@@ -69,10 +69,10 @@ impl TaskMachine {
         for (rate, up) in command.arm_rates_rad_s.iter_mut().zip(elbow) {
             *rate += up;
         }
-        if error < self.lift_best.0 - LIFT_PROGRESS_M {
-            self.lift_best = (error, obs.t_s);
+        if error < self.move_best.0 - LIFT_PROGRESS_M {
+            self.move_best = (error, obs.t_s);
         }
-        let stalled = obs.t_s - self.lift_best.1 > LIFT_STALL_S;
+        let stalled = obs.t_s - self.move_best.1 > LIFT_STALL_S;
         if stalled {
             tracing::info!(
                 t_s = obs.t_s,
@@ -81,7 +81,7 @@ impl TaskMachine {
             );
         }
         if error < 0.01 || stalled {
-            self.lift_best = (f64::INFINITY, obs.t_s);
+            self.move_best = (f64::INFINITY, obs.t_s);
             if self.drawing_back {
                 self.enter(obs.t_s, Phase::Deliver);
             } else {

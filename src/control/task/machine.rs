@@ -13,6 +13,7 @@ use crate::backend::ir_model::IrSensorModel;
 use crate::backend::safety::KeepOutShapes;
 use crate::backend::{Command, GripperCommand, Observation};
 use crate::control::distance::DistanceEstimator;
+use crate::control::heading_watch::HeadingWatch;
 use crate::control::log::{VelocityRow, WeightsRow};
 use crate::control::method::Method;
 use crate::control::obstacle_map::{MapParams, ObstacleMap};
@@ -94,13 +95,16 @@ pub struct TaskMachine {
     pub(super) approach_yaw_rad: Option<f64>,
     /// The arm finishes the approach alone (set by the approach, cleared by a selection).
     pub(super) hold_chair: bool,
+    /// The goal's heading in the odometry frame through the approach (generalized method).
+    pub(super) heading: HeadingWatch,
     pub(super) last_opening_m: f64,
     pub(super) phase_start_t: f64,
     pub(super) lift_target: Option<Isometry3<f64>>,
     /// The lift has reached its first waypoint and `lift_target` is the drawn-back second.
     pub(super) drawing_back: bool,
-    /// The nearest the tool has come to the current lift waypoint (m) and when (s).
-    pub(super) lift_best: (f64, f64),
+    /// The nearest the tool has come to the current lift waypoint or the delivery pose (m),
+    /// and when (s).
+    pub(super) move_best: (f64, f64),
     pub(super) weights: Vec<WeightsRow>,
     pub(super) velocities: Vec<VelocityRow>,
     /// The generalized method's grasp servoes on the CamShift region and the gripper IR since
@@ -180,6 +184,7 @@ impl TaskMachine {
             initial_distance_m: None,
             approach_yaw_rad: None,
             hold_chair: false,
+            heading: HeadingWatch::default(),
             ibvs: IbvsController::default().with_axes(LEVEL_GRASP_AXES),
             grasp_twist: None,
             last_match_t: 0.0,
@@ -199,7 +204,7 @@ impl TaskMachine {
             phase_start_t: 0.0,
             lift_target: None,
             drawing_back: false,
-            lift_best: (f64::INFINITY, 0.0),
+            move_best: (f64::INFINITY, 0.0),
             weights: Vec::new(),
             velocities: Vec::new(),
             cues_apart_since: None,
@@ -245,7 +250,18 @@ impl TaskMachine {
     }
 
     pub(super) fn enter(&mut self, t_s: f64, to: Phase) {
-        tracing::info!(t_s, from = self.phase.name(), to = to.name(), "phase");
+        match &to {
+            Phase::Halted(reason) => {
+                tracing::info!(
+                    t_s,
+                    from = self.phase.name(),
+                    to = to.name(),
+                    ?reason,
+                    "phase"
+                );
+            }
+            _ => tracing::info!(t_s, from = self.phase.name(), to = to.name(), "phase"),
+        }
         self.phase = to.clone();
         self.phase_start_t = t_s;
         self.log.push(Transition { t_s, to });

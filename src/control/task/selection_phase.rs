@@ -64,6 +64,7 @@ impl TaskMachine {
         self.distance.reset();
         self.initial_distance_m = None;
         self.hold_chair = false;
+        self.heading.clear();
         self.ibvs.reset();
         if let Some(shapes) = self.keep_clear.as_mut() {
             shapes.set_held(None);
