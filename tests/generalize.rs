@@ -1,5 +1,6 @@
 //! The generalized controller's departures from the thesis, each shown failing under the
-//! thesis's rule: the background-weighted CamShift histogram and the two-cue grasp switch.
+//! thesis's rule: the background-weighted CamShift histogram, the two-cue grasp switch and the
+//! delivery that ends where it stalls.
 
 use wmra::backend::ir_model::IrSensorModel;
 use wmra::backend::CameraFrame;
@@ -176,4 +177,37 @@ fn the_gripper_regions_cover_the_paddles_seen_by_the_eye_in_hand_camera() {
         }
         img.save("/tmp/self_mask.png").unwrap();
     }
+}
+
+/// Generated tuning scene 7: the delivery stalled 4 cm short of the pose with a joint at its
+/// limit, and over the next 87 s the 0.67 kg cylinder slid out of the paddles and fell against
+/// the user (`user_link hit goal`). A generalized delivery that comes no nearer for 3 s within
+/// 8 cm of the pose ends where it is; the thesis's method presses on as before.
+#[test]
+fn a_delivery_stalled_short_of_the_pose_ends_there_instead_of_dropping_the_goal_on_the_user() {
+    use std::path::Path;
+    use wmra::backend::sim::scene::Distribution;
+    use wmra::backend::sim::CameraConfig;
+    use wmra::trial::runner::{run_trial_on, TrialOptions};
+
+    let m = RobotModel::load_default().unwrap();
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes");
+    let scene = Distribution::load(&dir.join("distribution.toml"))
+        .unwrap()
+        .generate(7)
+        .unwrap();
+    let k = m.sensors.camera("camera_optical").unwrap().intrinsics;
+    let opts = TrialOptions::standard(scene.seed, CameraConfig::thesis(&k));
+    let report = run_trial_on(&m, &scene, &dir, &opts, &mut None)
+        .unwrap()
+        .report;
+    println!("{report:?}");
+    assert!(report.success, "{}: {}", report.scene, report.detail);
+    let delivered = report.phases.iter().position(|p| p.phase == "deliver");
+    let done = report.phases.iter().position(|p| p.phase == "done");
+    assert!(
+        delivered.is_some() && done > delivered,
+        "{:?}",
+        report.phases
+    );
 }
