@@ -415,23 +415,17 @@ fn weak_paddles_let_the_goal_slip_out_of_the_grasp() {
 
 /// Wet floor (a tenth of a percent of the grip) over the shelf scene's start: the wheels spun,
 /// the odometry ran 1.9 m ahead while the chair turned nearly in place, and the approach, steering
-/// by it, drove the arm into a shelf board. The approach compares the odometry's travel toward
-/// the goal with the fall of its distance estimate and halts for the slip.
+/// by it, drove the arm into a shelf board. The approach watches the goal's heading in the
+/// odometry frame, which the slip makes drift, and halts `HeadingDrift` (the faults table's
+/// shelf cell).
 #[test]
 fn a_slippery_start_on_the_shelf_halts_for_the_wheel_slip_before_the_arm_reaches_a_board() {
     let m = model();
     let base = Scenario::load(&scenes().join("shelf.toml")).unwrap();
-    let scenario = base.randomized(first_trial(&m).seed);
-    let slip = ScheduledFault {
-        fault: Fault::WheelSlip {
-            center_m: [scenario.start.x_m, scenario.start.y_m],
-            radius_m: 1.0,
-            traction: 0.01,
-        },
-        phase: "start".into(),
-        after_s: 0.0,
-        duration_s: f64::INFINITY,
-    };
+    let slip = fault_presets(&base)
+        .into_iter()
+        .find(|f| f.fault.kind() == "wheel_slip")
+        .unwrap();
     let cell = run_fault_trial(&m, &base, &scenes(), &first_trial(&m), &slip).unwrap();
     println!("{cell:?}");
     let slip_halts = cell

@@ -120,7 +120,7 @@ fn cause_of(halt: &HaltReason) -> FailureCause {
         HaltReason::NoFeatures => FailureCause::NoFeatures,
         HaltReason::Blocked => FailureCause::Blocked,
         HaltReason::MissedGrasp => FailureCause::Dropped,
-        HaltReason::DeviceFault(_) | HaltReason::HeadingDrift { .. } => FailureCause::Fault,
+        HaltReason::DeviceFault(_) | HaltReason::HeadingDrift(_) => FailureCause::Fault,
     }
 }
 

@@ -8,7 +8,6 @@ use crate::backend::{Command, GripperCommand, Observation};
 use crate::control::approach::{approach_step, ApproachInput};
 use crate::control::distance::distance_from_ellipse;
 use crate::control::elbow::elbow_lift_rates;
-use crate::control::heading_watch::HeadingDrift;
 use crate::control::log::WeightsRow;
 use crate::control::method::Method;
 use crate::control::potential_field::Steering;
@@ -148,24 +147,12 @@ impl TaskMachine {
                     None
                 }
             };
-            if let Some(HeadingDrift {
-                window_s,
-                drift_rad,
-                parallax_rad,
-            }) = drift
-            {
+            if let Some(drift) = drift {
                 // The approach line, kept in the odometry frame, may have been placed by a
                 // slipping odometry: the next selection lays it again. (The mapped obstacles
                 // stay: dropped, the chair drove its base into a support it had mapped.)
                 self.approach_yaw_rad = None;
-                self.enter(
-                    obs.t_s,
-                    Phase::Halted(HaltReason::HeadingDrift {
-                        window_s,
-                        drift_rad,
-                        parallax_rad,
-                    }),
-                );
+                self.enter(obs.t_s, Phase::Halted(HaltReason::HeadingDrift(drift)));
                 return Command::stop();
             }
         }

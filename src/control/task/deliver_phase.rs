@@ -35,14 +35,15 @@ impl TaskMachine {
         }
         let stalled = self.config.method == Method::Generalized
             && obs.t_s - self.move_best.1 > DELIVERY_STALL_S;
-        if stalled && error < DELIVERY_STALL_ACCEPT_M {
+        let stopped_short = stalled && error < DELIVERY_STALL_ACCEPT_M;
+        if stopped_short {
             tracing::info!(
                 t_s = obs.t_s,
                 error_m = error,
                 "delivery: the arm reaches no nearer; delivered here"
             );
         }
-        if error < DELIVERY_TOLERANCE_M || (stalled && error < DELIVERY_STALL_ACCEPT_M) {
+        if error < DELIVERY_TOLERANCE_M || stopped_short {
             self.enter(obs.t_s, Phase::Done);
         }
         command

@@ -250,18 +250,17 @@ impl TaskMachine {
     }
 
     pub(super) fn enter(&mut self, t_s: f64, to: Phase) {
-        match &to {
-            Phase::Halted(reason) => {
-                tracing::info!(
-                    t_s,
-                    from = self.phase.name(),
-                    to = to.name(),
-                    ?reason,
-                    "phase"
-                );
-            }
-            _ => tracing::info!(t_s, from = self.phase.name(), to = to.name(), "phase"),
-        }
+        let reason = match &to {
+            Phase::Halted(reason) => Some(tracing::field::debug(reason)),
+            _ => None,
+        };
+        tracing::info!(
+            t_s,
+            from = self.phase.name(),
+            to = to.name(),
+            reason,
+            "phase"
+        );
         self.phase = to.clone();
         self.phase_start_t = t_s;
         self.log.push(Transition { t_s, to });

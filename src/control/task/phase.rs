@@ -1,5 +1,7 @@
 //! The task's phases, the reasons it halts and its log of phase changes.
 
+use crate::control::heading_watch::HeadingDrift;
+
 /// Why the task halted.
 #[derive(Debug, Clone, PartialEq)]
 pub enum HaltReason {
@@ -13,17 +15,10 @@ pub enum HaltReason {
     Blocked,
     /// The paddles closed on nothing.
     MissedGrasp,
-    /// The goal's heading in the odometry frame drifted `drift_rad` over `window_s`, more than
-    /// the chair's travel past it explains (`parallax_rad`): the drive wheels slipped or the
-    /// track left the goal (generalized method; see `control::heading_watch`).
-    HeadingDrift {
-        /// The comparison's span (s).
-        window_s: f64,
-        /// The drift (rad).
-        drift_rad: f64,
-        /// The drift the odometry's travel explains (rad).
-        parallax_rad: f64,
-    },
+    /// The goal's heading in the odometry frame drifted more than the chair's travel past it
+    /// explains: the drive wheels slipped or the track left the goal (generalized method; see
+    /// `control::heading_watch`).
+    HeadingDrift(HeadingDrift),
     /// A device failed or the control loop missed its deadline; the backend stopped the robot.
     DeviceFault(String),
 }
