@@ -22,6 +22,7 @@ use futures_util::{SinkExt, StreamExt};
 use nalgebra::{Point3, Vector3};
 use serde_json::{json, Value};
 use tokio_tungstenite::tungstenite::Message;
+use wmra::backend::hw::HwConfig;
 use wmra::backend::sim::scene::Scenario;
 use wmra::backend::sim::{ChairDriveLimits, SimWorld};
 use wmra::control::operator::Answer;
@@ -447,14 +448,20 @@ fn zero_command(s: &Value) -> bool {
         && f(&c["chair_omega_rad_s"]) == 0.0
 }
 
+/// The simulator's time from a stop's first held cycle to the arm at rest (s): two control
+/// periods, as the command of the cycle before may still be in force for one.
+const SIM_SETTLE_S: f64 = 0.1;
+
 /// Checks a stop whose first held cycle was at `t_stop` (s), in the states after it (the
 /// watcher's; there must be some): every one is held with a zero command; the arm is at rest
-/// from 0.1 s after the stop; the chair, whose own drive ramps its speed down at its
-/// acceleration limits (1 m/s^2, 2 rad/s^2: `ChairDriveLimits`), slows monotonically from 0.1 s
-/// after the stop (the command of the cycle before the stop may still be in force for a period)
-/// and is at rest once that ramp has had time to end, plus 0.1 s; from then on nothing moves.
+/// from `settle_s` after the stop; the chair, whose own drive ramps its speed down at its
+/// acceleration limits (1 m/s^2, 2 rad/s^2: `ChairDriveLimits`), slows monotonically from
+/// `settle_s` after the stop (the command of the cycle before the stop may still be in force
+/// for a while) and is at rest once that ramp has had time to end, plus `settle_s`; from then
+/// on nothing moves. `settle_s` is [`SIM_SETTLE_S`] for the simulator and the hw.toml's
+/// `control.stop_within_s` on the hardware path, whose devices answer on a wall clock.
 /// Returns the measured time from the stop to the chair at rest (s).
-fn assert_stopped(states: &[Value], t_stop: f64, what: &str) -> f64 {
+fn assert_stopped(states: &[Value], t_stop: f64, settle_s: f64, what: &str) -> f64 {
     let before = states
         .iter()
         .rev()
@@ -469,14 +476,14 @@ fn assert_stopped(states: &[Value], t_stop: f64, what: &str) -> f64 {
     let peak = |key: &str| {
         after
             .iter()
-            .filter(|s| f(&s["t_s"]) < t_stop + 0.1)
+            .filter(|s| f(&s["t_s"]) < t_stop + settle_s)
             .map(|s| f(&s[key]).abs())
             .fold(f(&before[key]).abs(), f64::max)
     };
     let (v0, w0) = (peak("chair_v_m_s"), peak("chair_omega_rad_s"));
     let limits = ChairDriveLimits::default();
     let ramp = (v0 / limits.max_accel_m_s2).max(w0 / limits.max_alpha_rad_s2);
-    let t_rest = t_stop + ramp + 0.1;
+    let t_rest = t_stop + ramp + settle_s;
     assert!(
         after.iter().any(|s| f(&s["t_s"]) >= t_rest + 0.5),
         "{what}: no states 0.5 s after the chair should be at rest"
@@ -485,7 +492,7 @@ fn assert_stopped(states: &[Value], t_stop: f64, what: &str) -> f64 {
     let after: Vec<&Value> = after
         .into_iter()
         .filter(|s| {
-            let early = f(&s["t_s"]) < t_stop + 0.1;
+            let early = f(&s["t_s"]) < t_stop + settle_s;
             assert_eq!(s["step"], "held", "{what}: {}", brief(s));
             assert!(
                 zero_command(s),
@@ -864,6 +871,7 @@ async fn a_person_runs_the_task_from_the_browser_and_stop_holds_the_robot() {
     assert_stopped(
         &watcher.states()[before_stop.saturating_sub(5)..],
         t_stop,
+        SIM_SETTLE_S,
         "STOP",
     );
     assert_eq!(watcher.latest().unwrap()["phase"], "approach");
@@ -995,6 +1003,7 @@ async fn a_person_runs_the_task_from_the_browser_and_stop_holds_the_robot() {
     assert_stopped(
         &watcher.states()[before_close.saturating_sub(5)..],
         t_closed,
+        SIM_SETTLE_S,
         "tab closed",
     );
 
@@ -1027,6 +1036,7 @@ async fn the_hardware_path_runs_behind_the_same_console() {
     let _one = ONE_AT_A_TIME.lock().await;
     let model = RobotModel::load_default().unwrap();
     let config = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/hil.toml");
+    let hw = HwConfig::load(&config, &model).unwrap();
     let out = tempdir::Dir::new("wmra-console-hw-out");
     let (mut console, url) = console(&[
         "--backend",
@@ -1058,6 +1068,7 @@ async fn the_hardware_path_runs_behind_the_same_console() {
     assert_stopped(
         &page.states()[before_stop.saturating_sub(5)..],
         t_stop,
+        hw.control.stop_within_s,
         "hardware path STOP",
     );
     page.release_until_moving().await;
