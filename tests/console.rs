@@ -1217,8 +1217,9 @@ fn contains(haystack: &[u8], needle: &str) -> bool {
 /// A short simulated console session, driven through the console's own protocol by a
 /// WebSocket page (take control, click the goal, STOP, release) and ended by Ctrl-C, leaves
 /// `<out>/run.mcap`: a complete file (it replaces a stale one) with the recording's channels,
-/// the operator's events on `/log`, and observations and answers that `wmra replay` feeds to
-/// the identical controller with not one command differing.
+/// the operator's events on `/log` (a second page's refused click among them), and
+/// observations and answers that `wmra replay` feeds to the identical controller with not one
+/// command differing.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_console_session_is_recorded_and_replays_bit_identically() {
     let _one = ONE_AT_A_TIME.lock().await;
@@ -1240,6 +1241,10 @@ async fn a_console_session_is_recorded_and_replays_bit_identically() {
     let page = Watcher::connect(&url).await;
     page.take_control().await;
     page.wait_frames(3, "the simulator").await;
+    // A second page, not in control, clicks: the server refuses it, and the recording says so.
+    let bystander = Watcher::connect(&url).await;
+    bystander.send(json!({"type": "click", "u_px": 10.0, "v_px": 10.0}));
+    let refusal = bystander.wait_refused(0).await;
     page.click_goal_until_moving(&model).await;
     let (before_stop, t_stop) = page.stop().await;
     page.wait_state(
@@ -1311,6 +1316,7 @@ async fn a_console_session_is_recorded_and_replays_bit_identically() {
         "held: STOP pressed on console",
         "released",
         "end: interrupted",
+        format!("refused: {refusal}").as_str(),
     ] {
         assert!(
             log.iter().any(|m| contains(m, event)),

@@ -1,6 +1,7 @@
 //! Where the session thread and the web server meet: the shared [`Control`], the broadcast of
 //! what every page is sent, and what a page that connects late is sent first (the goal image,
-//! the latest frame, the outcome).
+//! the latest frame, the outcome), and the run's recording's `/log` for what the server
+//! refused.
 
 use std::sync::{Mutex, MutexGuard};
 
@@ -8,8 +9,9 @@ use axum::body::Bytes;
 use axum::extract::ws::Message;
 use tokio::sync::broadcast;
 
-use super::control::Control;
+use super::control::{ClientId, Control};
 use super::protocol::{FrameHeader, ServerMessage};
+use crate::record::LogNotes;
 
 /// Messages a slow page may fall behind by before it skips ahead (about 3 s of states at 20 Hz
 /// and speed 4).
@@ -23,11 +25,21 @@ struct Retained {
     status: Option<Message>,
 }
 
+/// Where the server notes its refusals: the running run's recording's `/log`, stamped with
+/// the latest observation's time (the server answers on the wall clock, between ticks).
+#[derive(Default)]
+struct Journal {
+    notes: Option<LogNotes>,
+    /// The latest observation's time (s, backend clock).
+    t_s: f64,
+}
+
 /// The console's shared state.
 pub struct Hub {
     control: Mutex<Control>,
     out: broadcast::Sender<Message>,
     retained: Mutex<Retained>,
+    journal: Mutex<Journal>,
     /// The run, in words (scene or hardware configuration).
     pub run: String,
     /// The pacing asked for (simulated seconds per wall second), in the simulator.
@@ -46,6 +58,7 @@ impl Hub {
             control: Mutex::new(Control::new()),
             out: broadcast::channel(BACKLOG).0,
             retained: Mutex::new(Retained::default()),
+            journal: Mutex::new(Journal::default()),
             run,
             speed,
         }
@@ -54,6 +67,25 @@ impl Hub {
     /// The shared command state, locked.
     pub fn control(&self) -> MutexGuard<'_, Control> {
         lock(&self.control)
+    }
+
+    /// The `/log` of the run now starting, for the server's refusals; `None` when it records
+    /// nothing or has ended.
+    pub fn set_journal(&self, notes: Option<LogNotes>) {
+        lock(&self.journal).notes = notes;
+    }
+
+    /// The time of the observation the session thread has just handled (s, backend clock).
+    pub fn observed(&self, t_s: f64) {
+        lock(&self.journal).t_s = t_s;
+    }
+
+    /// Notes on the run's `/log` that the server refused a message of page `id`, and why.
+    pub fn note_refused(&self, id: ClientId, reason: &str) {
+        let j = lock(&self.journal);
+        if let Some(notes) = &j.notes {
+            notes.warning(j.t_s, &format!("console: page {id} refused: {reason}"));
+        }
     }
 
     /// Sends `m` to every page.

@@ -231,6 +231,7 @@ fn run_once<P: TrialPlant>(
         .as_ref()
         .map(|r| GroundTruth::new(r.context(), &scenario, model.chair.wheel_radius_m));
     let mut session = Session::new(model, task, period_s);
+    hub.set_journal(recorder.as_ref().map(Recorder::notes));
     let mut operator = WebOperator::new(hub, recorder.as_ref().map(Recorder::notes));
     let mut live = LiveView::new(hub, model);
     let mut pacer = speed.map(|s| Pacer::new(s, period_s));
@@ -261,6 +262,7 @@ fn run_once<P: TrialPlant>(
         }
         session.run(plant, op, &mut observers, &mut judge)
     };
+    hub.set_journal(None);
     let t = session.t_s();
     let outcome = match end {
         End::Fault(e) => (false, format!("fault at {t:.1} s: {e}")),

@@ -138,6 +138,9 @@ async fn client(socket: WebSocket, hub: Arc<Hub>) {
             Message::Close(_) => break,
         };
         if let Some(reply) = reply {
+            if let ServerMessage::Refused { reason } = &reply {
+                hub.note_refused(id, reason);
+            }
             if reply_tx.send(text(&reply)).is_err() {
                 break;
             }

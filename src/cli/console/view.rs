@@ -262,6 +262,7 @@ impl<'h> LiveView<'h> {
 
 impl<P: TrialPlant> Observer<P> for LiveView<'_> {
     fn written(&mut self, cycle: &Cycle<'_>, plant: &mut P) {
+        self.hub.observed(cycle.obs.t_s);
         self.track_speed(cycle.obs.t_s);
         let frame_px = cycle.obs.camera.as_ref().map(|f| (f.width_px, f.height_px));
         self.hub
