@@ -1,6 +1,6 @@
 //! The generalized controller's departures from the thesis, each shown failing under the
-//! thesis's rule: the background-weighted CamShift histogram, the two-cue grasp switch and the
-//! delivery that ends where it stalls.
+//! thesis's rule: the background-weighted CamShift histogram, the two-cue grasp switch, the
+//! delivery that ends where it stalls and the damped delivery.
 
 use wmra::backend::ir_model::IrSensorModel;
 use wmra::backend::CameraFrame;
@@ -179,12 +179,8 @@ fn the_gripper_regions_cover_the_paddles_seen_by_the_eye_in_hand_camera() {
     }
 }
 
-/// Generated tuning scene 7: the delivery stalled 4 cm short of the pose with a joint at its
-/// limit, and over the next 87 s the 0.67 kg cylinder slid out of the paddles and fell against
-/// the user (`user_link hit goal`). A generalized delivery that comes no nearer for 3 s within
-/// 8 cm of the pose ends where it is; the thesis's method presses on as before.
-#[test]
-fn a_delivery_stalled_short_of_the_pose_ends_there_instead_of_dropping_the_goal_on_the_user() {
+/// The trial of generated tuning scene `seed` (scenes/distribution.toml), generalized method.
+fn generated_trial(seed: u64) -> wmra::trial::report::TrialReport {
     use std::path::Path;
     use wmra::backend::sim::scene::Distribution;
     use wmra::backend::sim::CameraConfig;
@@ -194,7 +190,7 @@ fn a_delivery_stalled_short_of_the_pose_ends_there_instead_of_dropping_the_goal_
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes");
     let scene = Distribution::load(&dir.join("distribution.toml"))
         .unwrap()
-        .generate(7)
+        .generate(seed)
         .unwrap();
     let k = m.sensors.camera("camera_optical").unwrap().intrinsics;
     let opts = TrialOptions::standard(scene.seed, CameraConfig::thesis(&k));
@@ -202,6 +198,16 @@ fn a_delivery_stalled_short_of_the_pose_ends_there_instead_of_dropping_the_goal_
         .unwrap()
         .report;
     println!("{report:?}");
+    report
+}
+
+/// Generated tuning scene 7: the delivery stalled 4 cm short of the pose with a joint at its
+/// limit, and over the next 87 s the 0.67 kg cylinder slid out of the paddles and fell against
+/// the user (`user_link hit goal`). A generalized delivery that comes no nearer for 3 s within
+/// 8 cm of the pose ends where it is; the thesis's method presses on as before.
+#[test]
+fn a_delivery_stalled_short_of_the_pose_ends_there_instead_of_dropping_the_goal_on_the_user() {
+    let report = generated_trial(7);
     assert!(report.success, "{}: {}", report.scene, report.detail);
     let delivered = report.phases.iter().position(|p| p.phase == "deliver");
     let done = report.phases.iter().position(|p| p.phase == "done");
@@ -210,4 +216,15 @@ fn a_delivery_stalled_short_of_the_pose_ends_there_instead_of_dropping_the_goal_
         "{:?}",
         report.phases
     );
+}
+
+/// Generated tuning scene 6: as the held object came back toward the chair the elbow
+/// (arm_link_3) closed on the user's lap, and the keep-out monitor stopped the arm 1 s into the
+/// delivery (`arm_link_3 would come within 0.049 m of user_lap`). The generalized delivery is
+/// damped like the reach (no arm-user pair closes faster than the damper allows within
+/// 0.15 m): it slows by the lap instead, stalls 5 cm from the pose and is delivered there.
+#[test]
+fn a_delivery_that_drove_the_elbow_at_the_lap_is_damped_and_arrives() {
+    let report = generated_trial(6);
+    assert!(report.success, "{}: {}", report.scene, report.detail);
 }

@@ -303,10 +303,20 @@ impl TaskMachine {
                 *rate += a;
             }
         }
-        // Not in the delivery: its target lies near the torso, and damped there the delivery
-        // stalled for 55 s while the held cereal box, longer than the box the controller
-        // models, crept into the user (shipped kitchen, 1 of 30).
-        if matches!(self.phase, Phase::Approach | Phase::Grasp | Phase::Lift) {
+        // The thesis's method is not damped in the delivery: its target lies near the torso,
+        // and damped there the delivery stalled for 55 s while the held cereal box, longer
+        // than the box the controller models, crept into the user (shipped kitchen, 1 of 30).
+        // The generalized delivery is, since a stall near the pose ends it there
+        // (`deliver_phase`): undamped, the elbow closed on the lap as the held object came
+        // back toward the chair, and the keep-out monitor stopped the arm (generated seed 6).
+        let damped = match self.config.method {
+            Method::Generalized => matches!(
+                self.phase,
+                Phase::Approach | Phase::Grasp | Phase::Lift | Phase::Deliver
+            ),
+            Method::Thesis => matches!(self.phase, Phase::Approach | Phase::Grasp | Phase::Lift),
+        };
+        if damped {
             if let Some(shapes) = self.keep_clear.as_ref() {
                 command.arm_rates_rad_s = damp_toward_user(
                     shapes,
