@@ -964,6 +964,36 @@ mod failsafe {
         let turn = 30000 + 2 * hw.labjack.turn_tdac;
         assert_eq!(tdac_writes, [(speed, 2), (turn, 2)]);
     }
+
+    /// The heartbeat is written before the lines in every command. After connect the
+    /// failsafe's proof leaves the heartbeat silent on purpose, and while it is silent the
+    /// script idles the lines every 10 ms: lines written before the heartbeat were idled again
+    /// before it came, and the first command after connect read 6 V instead of 7 V in CI.
+    #[test]
+    fn the_heartbeat_comes_before_the_lines_so_the_first_command_after_connect_is_not_idled() {
+        let _one = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+        let m = model();
+        let hw = config(&m);
+        let rig = kitchen_rig(&m, &hw);
+        let mut backend = HardwareBackend::connect(m.clone(), rig.config_for(&hw)).unwrap();
+        backend.read().unwrap();
+        rig.labjack().requests(true);
+        backend.write(&Command::stop()).unwrap();
+        let heartbeat = wmra::backend::hw::t7_map::USER_RAM0_U32 + 2 * failsafe::HEARTBEAT_SLOT;
+        let writes: Vec<u16> = rig
+            .labjack()
+            .requests(false)
+            .iter()
+            .filter(|r| r.function == 16)
+            .map(|r| r.address)
+            .collect();
+        let beat = writes.iter().position(|&a| a == heartbeat);
+        let first_line = writes.iter().position(|a| (30000..30004).contains(a));
+        assert!(
+            beat.is_some() && beat < first_line,
+            "writes in order: {writes:?} (heartbeat at {heartbeat})"
+        );
+    }
 }
 
 // ---- The backend's own refusals and stops, each through the emulated devices.

@@ -360,12 +360,16 @@ impl HardwareBackend {
         self.heartbeat = failsafe::next_heartbeat(self.heartbeat);
         let mut d = lock(&self.devices);
         d.idle = idle_tdac(&self.config, self.centre_v);
-        write_tdacs(&mut d.labjack, &tdac).map_err(|e| device("labjack", e))?;
+        // Each device's heartbeat before its outputs: while the heartbeat is stale (after
+        // connect, the failsafe's proof leaves it silent on purpose) the LabJack's script
+        // idles the lines every 10 ms, and lines written before the heartbeat were idled again
+        // before it came (the first command after connect, under load).
         d.labjack
             .write_user_ram_u32(HEARTBEAT_SLOT, self.heartbeat)
             .map_err(|e| device("labjack", e))?;
-        d.galil.jog(&counts).map_err(|e| device("galil", e))?;
+        write_tdacs(&mut d.labjack, &tdac).map_err(|e| device("labjack", e))?;
         galil_failsafe::beat(&mut d.galil, self.heartbeat).map_err(|e| device("galil", e))?;
+        d.galil.jog(&counts).map_err(|e| device("galil", e))?;
         Ok(())
     }
 }
