@@ -697,7 +697,7 @@ mod failsafe {
     use wmra::backend::hw::t7_map::{LUA_RUN, LUA_RUN_DEFAULT};
     use wmra::backend::hw::HardwareBackend;
     use wmra::backend::{Backend, Command};
-    use wmra::emulate::labjack::{LabJackEmulator, T7State};
+    use wmra::emulate::labjack::{LabJackEmulator, RecordedRequest, T7State};
     use wmra::emulate::rig::Rig;
     use wmra::trial::hil::loopback_addrs;
 
@@ -941,11 +941,9 @@ mod failsafe {
         assert!(!trips_counting_from(65_500, failsafe::next_heartbeat));
     }
 
-    /// Every joystick update writes each LJTick-DAC channel in its own request (the LJTick-DAC
-    /// updates one DAC channel per low-level communication), the speed line first.
-    #[test]
-    fn each_tdac_is_written_in_its_own_request_speed_line_first() {
-        let _one = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    /// The write requests (Modbus function 16) of one stop command sent after connect and a
+    /// read, in order, with the configuration.
+    fn writes_of_a_command_after_connect() -> (HwConfig, Vec<RecordedRequest>) {
         let m = model();
         let hw = config(&m);
         let rig = kitchen_rig(&m, &hw);
@@ -953,11 +951,24 @@ mod failsafe {
         backend.read().unwrap();
         rig.labjack().requests(true);
         backend.write(&Command::stop()).unwrap();
-        let tdac_writes: Vec<(u16, u16)> = rig
+        let writes = rig
             .labjack()
             .requests(false)
+            .into_iter()
+            .filter(|r| r.function == 16)
+            .collect();
+        (hw, writes)
+    }
+
+    /// Every joystick update writes each LJTick-DAC channel in its own request (the LJTick-DAC
+    /// updates one DAC channel per low-level communication), the speed line first.
+    #[test]
+    fn each_tdac_is_written_in_its_own_request_speed_line_first() {
+        let _one = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+        let (hw, writes) = writes_of_a_command_after_connect();
+        let tdac_writes: Vec<(u16, u16)> = writes
             .iter()
-            .filter(|r| r.function == 16 && (30000..30004).contains(&r.address))
+            .filter(|r| (30000..30004).contains(&r.address))
             .map(|r| (r.address, r.count))
             .collect();
         let speed = 30000 + 2 * hw.labjack.speed_tdac;
@@ -972,21 +983,9 @@ mod failsafe {
     #[test]
     fn the_heartbeat_comes_before_the_lines_so_the_first_command_after_connect_is_not_idled() {
         let _one = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
-        let m = model();
-        let hw = config(&m);
-        let rig = kitchen_rig(&m, &hw);
-        let mut backend = HardwareBackend::connect(m.clone(), rig.config_for(&hw)).unwrap();
-        backend.read().unwrap();
-        rig.labjack().requests(true);
-        backend.write(&Command::stop()).unwrap();
+        let (_, writes) = writes_of_a_command_after_connect();
         let heartbeat = wmra::backend::hw::t7_map::USER_RAM0_U32 + 2 * failsafe::HEARTBEAT_SLOT;
-        let writes: Vec<u16> = rig
-            .labjack()
-            .requests(false)
-            .iter()
-            .filter(|r| r.function == 16)
-            .map(|r| r.address)
-            .collect();
+        let writes: Vec<u16> = writes.iter().map(|r| r.address).collect();
         let beat = writes.iter().position(|&a| a == heartbeat);
         let first_line = writes.iter().position(|a| (30000..30004).contains(a));
         assert!(

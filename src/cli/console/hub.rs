@@ -25,8 +25,9 @@ struct Retained {
     status: Option<Message>,
 }
 
-/// Where the server notes its refusals: the running run's recording's `/log`, stamped with
-/// the latest observation's time (the server answers on the wall clock, between ticks).
+/// The running run's recording's `/log`, where the console notes what it refused; the server
+/// stamps its notes with the latest observation's time (it answers on the wall clock, between
+/// ticks).
 #[derive(Default)]
 struct Journal {
     notes: Option<LogNotes>,
@@ -69,7 +70,7 @@ impl Hub {
         lock(&self.control)
     }
 
-    /// The `/log` of the run now starting, for the server's refusals; `None` when it records
+    /// The `/log` of the run now starting, for the console's refusals; `None` when it records
     /// nothing or has ended.
     pub fn set_journal(&self, notes: Option<LogNotes>) {
         lock(&self.journal).notes = notes;
@@ -80,12 +81,19 @@ impl Hub {
         lock(&self.journal).t_s = t_s;
     }
 
-    /// Notes on the run's `/log` that the server refused a message of page `id`, and why.
-    pub fn note_refused(&self, id: ClientId, reason: &str) {
-        let j = lock(&self.journal);
-        if let Some(notes) = &j.notes {
-            notes.warning(j.t_s, &format!("console: page {id} refused: {reason}"));
+    /// Notes `message` as a warning on the run's `/log` at `t_s` (s, backend clock), when
+    /// the run records.
+    pub fn note(&self, t_s: f64, message: &str) {
+        if let Some(notes) = &lock(&self.journal).notes {
+            notes.warning(t_s, message);
         }
+    }
+
+    /// Notes on the run's `/log`, at the latest observation's time, that the server refused a
+    /// message of page `id`, and why.
+    pub fn note_refused(&self, id: ClientId, reason: &str) {
+        let t_s = lock(&self.journal).t_s;
+        self.note(t_s, &format!("console: page {id} refused: {reason}"));
     }
 
     /// Sends `m` to every page.

@@ -232,7 +232,7 @@ fn run_once<P: TrialPlant>(
         .map(|r| GroundTruth::new(r.context(), &scenario, model.chair.wheel_radius_m));
     let mut session = Session::new(model, task, period_s);
     hub.set_journal(recorder.as_ref().map(Recorder::notes));
-    let mut operator = WebOperator::new(hub, recorder.as_ref().map(Recorder::notes));
+    let mut operator = WebOperator::new(hub);
     let mut live = LiveView::new(hub, model);
     let mut pacer = speed.map(|s| Pacer::new(s, period_s));
     let mut judge = ConsoleJudge {

@@ -8,19 +8,17 @@ use super::hub::Hub;
 use super::protocol::ServerMessage;
 use crate::backend::{CameraFrame, Observation};
 use crate::control::operator::{Answer, Operator, Prompt};
-use crate::record::LogNotes;
 
 /// The console's operator.
 pub struct WebOperator<'h> {
     hub: &'h Hub,
-    /// The run's recording's `/log`, for the clicks refused here (outside the frame).
-    notes: Option<LogNotes>,
 }
 
 impl<'h> WebOperator<'h> {
-    /// The operator of the pages connected to `hub`, noting its refusals in `notes`.
-    pub fn new(hub: &'h Hub, notes: Option<LogNotes>) -> WebOperator<'h> {
-        WebOperator { hub, notes }
+    /// The operator of the pages connected to `hub`, noting the clicks it refuses (outside
+    /// the frame) on the hub's `/log`.
+    pub fn new(hub: &'h Hub) -> WebOperator<'h> {
+        WebOperator { hub }
     }
 }
 
@@ -49,9 +47,7 @@ impl<P: ?Sized> Operator<P> for WebOperator<'_> {
                 "({u}, {v}) px is outside the {}x{} frame",
                 frame.width_px, frame.height_px
             );
-            if let Some(n) = &self.notes {
-                n.warning(obs.t_s, &format!("click refused: {reason}"));
-            }
+            self.hub.note(obs.t_s, &format!("click refused: {reason}"));
             self.hub.send(&ServerMessage::Refused { reason });
             return Answer::Wait;
         }

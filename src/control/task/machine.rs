@@ -309,13 +309,8 @@ impl TaskMachine {
         // The generalized delivery is, since a stall near the pose ends it there
         // (`deliver_phase`): undamped, the elbow closed on the lap as the held object came
         // back toward the chair, and the keep-out monitor stopped the arm (generated seed 6).
-        let damped = match self.config.method {
-            Method::Generalized => matches!(
-                self.phase,
-                Phase::Approach | Phase::Grasp | Phase::Lift | Phase::Deliver
-            ),
-            Method::Thesis => matches!(self.phase, Phase::Approach | Phase::Grasp | Phase::Lift),
-        };
+        let damped = matches!(self.phase, Phase::Approach | Phase::Grasp | Phase::Lift)
+            || (self.phase == Phase::Deliver && self.config.method == Method::Generalized);
         if damped {
             if let Some(shapes) = self.keep_clear.as_ref() {
                 command.arm_rates_rad_s = damp_toward_user(
