@@ -1,6 +1,7 @@
 //! The generalized controller's departures from the thesis, each shown failing under the
 //! thesis's rule: the background-weighted CamShift histogram, the two-cue grasp switch, the
-//! delivery that ends where it stalls and the damped delivery.
+//! delivery that ends where it stalls, the damped delivery, the held object kept clear as the
+//! keep-out monitor sees it and the region grasp's halt when its IR reads nothing.
 
 use wmra::backend::ir_model::IrSensorModel;
 use wmra::backend::CameraFrame;
@@ -227,4 +228,41 @@ fn a_delivery_stalled_short_of_the_pose_ends_there_instead_of_dropping_the_goal_
 fn a_delivery_that_drove_the_elbow_at_the_lap_is_damped_and_arrives() {
     let report = generated_trial(6);
     assert!(report.success, "{}: {}", report.scene, report.detail);
+}
+
+/// Generated tuning scene 21: the controller kept the held cylinder clear of the user as a box
+/// its own size, while the keep-out monitor, which does not trust the task, guards the envelope
+/// of every object the measured opening could hold (up to 0.30 m tall, held anywhere along the
+/// pads). Carried toward the user, that envelope came within 5 cm of the lap and the monitor
+/// stopped the delivery (`payload would come within 0.049 m of user_lap`). The controller now
+/// keeps the monitor's envelope clear, and the cylinder is delivered.
+#[test]
+fn a_held_object_is_kept_clear_of_the_user_as_the_keep_out_monitor_sees_it() {
+    let report = generated_trial(21);
+    assert!(report.success, "{}: {}", report.scene, report.detail);
+}
+
+/// Generated tuning scene 9: the region grasp (the fallback without SIFT matches) held still
+/// while the gripper IR read nothing within its range, and held so from 77 s until the trial's
+/// 300 s limit. It now halts after 2 s, as the SIFT servo does without features, and the
+/// operator selects the goal again.
+#[test]
+fn a_region_grasp_whose_ir_reads_nothing_halts_instead_of_waiting_out_the_trial() {
+    let report = generated_trial(9);
+    assert_ne!(
+        report.cause,
+        Some(wmra::trial::report::FailureCause::Timeout),
+        "{}",
+        report.detail
+    );
+    let blind = report.phases.iter().find(|p| {
+        p.reason
+            .as_deref()
+            .is_some_and(|r| r.contains("gripper IR read nothing"))
+    });
+    assert!(
+        blind.is_some(),
+        "no halt of a blind region grasp: {:?}",
+        report.phases
+    );
 }

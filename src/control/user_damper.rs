@@ -1,6 +1,7 @@
-//! A velocity damper on the arm's clearance to the user (not in the thesis; Faverjon and
-//! Tournassoud's inequality constraint, 1987): within [`DAMPER_ACTIVATION_M`] of the user's
-//! volumes (lap, torso, head, shins, from the URDF), the commanded joint rates may close the
+//! A velocity damper on the arm's clearance to the user and the chair's own body (not in the
+//! thesis; Faverjon and Tournassoud's inequality constraint, 1987): within
+//! [`DAMPER_ACTIVATION_M`] of the keep-out monitor's volumes (the user's lap, torso, head and
+//! shins; the chassis, seat, backrest and footrest; from the URDF), the commanded joint rates may close the
 //! nearest clearance `d` no faster than `XI_M_S * (d - d_s) / (d_i - d_s)`, so the arm slows to
 //! a stop at `d_s` = [`DAMPER_STOP_M`], outside the keep-out monitor's 5 cm. Only the part of the
 //! command that moves toward the user is removed; the null-space self-motion of
@@ -32,19 +33,28 @@ pub fn closing_bound_m_s(d_m: f64) -> Option<f64> {
 const PASSES: usize = 4;
 
 /// `rates` (rad/s) at joint angles `q` (rad), the paddles `opening_m` apart, with the part that
-/// would close any monitored pair's clearance to the user's volumes faster than the damper
-/// allows removed (for each pair within [`DAMPER_ACTIVATION_M`], a least-squares correction
-/// along that clearance's gradient, in passes over the pairs); unchanged when every pair is
-/// farther or already moving apart. A held object registered in `shapes` counts as arm.
-pub fn damp_toward_user(
+/// would close any monitored pair's clearance to the keep-out volumes of the kinds in `kinds`
+/// faster than the damper allows removed (for each pair within [`DAMPER_ACTIVATION_M`], a
+/// least-squares correction along that clearance's gradient, in passes over the pairs);
+/// unchanged when every pair is farther or already moving apart. A held object registered in
+/// `shapes` counts as arm. The generalized method damps the arm's approach to the chair's own
+/// body as well as to the user, since the keep-out monitor stops the arm at either (generated
+/// seed 9: arm_link_2 at the chassis as the approach began again from an arm left stretched by
+/// a failed grasp).
+pub fn damp_toward(
     shapes: &KeepOutShapes,
+    kinds: &[VolumeKind],
     q: &[f64; ARM_DOF],
     opening_m: f64,
     rates: &[f64; ARM_DOF],
 ) -> [f64; ARM_DOF] {
     let cutoff = DAMPER_ACTIVATION_M + 0.05;
-    let clearances =
-        |q: &[f64; ARM_DOF]| shapes.clearances_to(q, opening_m, VolumeKind::User, cutoff);
+    let clearances = |q: &[f64; ARM_DOF]| {
+        kinds
+            .iter()
+            .flat_map(|&kind| shapes.clearances_to(q, opening_m, kind, cutoff))
+            .collect::<Vec<f64>>()
+    };
     let d0 = clearances(q);
     let active: Vec<(usize, f64)> = d0
         .iter()
@@ -119,7 +129,7 @@ mod tests {
         let mut q = ready();
         let mut least = f64::INFINITY;
         for _ in 0..200 {
-            let r = damp_toward_user(&shapes, &q, opening, &down());
+            let r = damp_toward(&shapes, &[VolumeKind::User], &q, opening, &down());
             q = std::array::from_fn(|i| q[i] + r[i] * 0.05);
             least = least.min(d(&q));
         }
@@ -132,16 +142,47 @@ mod tests {
         let shapes = KeepOutShapes::new(&m).unwrap();
         let opening = m.gripper.max_opening_m();
         assert_eq!(
-            damp_toward_user(&shapes, &ready(), opening, &down()),
+            damp_toward(&shapes, &[VolumeKind::User], &ready(), opening, &down()),
             down()
         );
         let up = down().map(|r| -r);
         let mut q = ready();
         for _ in 0..200 {
-            let r = damp_toward_user(&shapes, &q, opening, &down());
+            let r = damp_toward(&shapes, &[VolumeKind::User], &q, opening, &down());
             q = std::array::from_fn(|i| q[i] + r[i] * 0.05);
         }
-        assert_eq!(damp_toward_user(&shapes, &q, opening, &up), up);
+        assert_eq!(
+            damp_toward(&shapes, &[VolumeKind::User], &q, opening, &up),
+            up
+        );
+    }
+
+    /// Generated seed 9: the arm turned at its base toward the chassis, which the user's
+    /// volumes alone do not see; the keep-out monitor stopped it there.
+    #[test]
+    fn a_swing_into_the_chassis_is_damped_with_the_chairs_volumes_and_not_without() {
+        let m = RobotModel::load_default().unwrap();
+        let shapes = KeepOutShapes::new(&m).unwrap();
+        let opening = m.gripper.max_opening_m();
+        let swing = [0.2, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+        let least = |kinds: &[VolumeKind]| {
+            let mut q = ready();
+            let mut least = f64::INFINITY;
+            for _ in 0..200 {
+                let r = damp_toward(&shapes, kinds, &q, opening, &swing);
+                q = std::array::from_fn(|i| q[i] + r[i] * 0.05);
+                least = least.min(
+                    shapes
+                        .min_clearance_to(&q, opening, VolumeKind::Chair)
+                        .distance_m,
+                );
+            }
+            least
+        };
+        let user_only = least(&[VolumeKind::User]);
+        assert!(user_only < 0.05, "user volumes only: {user_only}");
+        let both = least(&[VolumeKind::User, VolumeKind::Chair]);
+        assert!(both > 0.055, "user and chair volumes: {both}");
     }
 
     #[test]

@@ -390,7 +390,7 @@ impl KeepOutShapes {
     /// Where the paddles hold an object, in the tool frame (see [`GripRegion`]), from the pad
     /// shapes with the paddles closed and the shapes on the link they hang from; `None` when
     /// the paddles have no collision shapes.
-    pub(super) fn grip_region(&self) -> Option<GripRegion> {
+    pub fn grip_region(&self) -> Option<GripRegion> {
         let frames = arm_frames(&self.chain, &[0.0; ARM_DOF]);
         let tool_inv = frames.tool.inverse();
         let in_tool = |carrier: &Isometry3<f64>, s: &ArmShape| {

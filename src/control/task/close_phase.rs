@@ -5,9 +5,8 @@ use nalgebra::{Isometry3, Translation3, Vector3};
 use super::lift_phase::{horizontal_approach, LIFT_BACK_M, LIFT_M};
 use super::machine::TaskMachine;
 use super::phase::{HaltReason, Phase};
-use crate::backend::safety::HeldObject;
+use crate::backend::safety::{KeepOutConfig, Payload};
 use crate::backend::{Command, GripperCommand, Observation};
-use crate::control::approach::GRASP_ABOVE_CENTRE_FRACTION;
 use crate::kinematics::tool_pose;
 use crate::model::RobotModel;
 
@@ -26,16 +25,23 @@ impl TaskMachine {
                 self.enter(obs.t_s, Phase::Halted(HaltReason::MissedGrasp));
                 return Command::stop();
             }
-            // From here the controller keeps the held object clear of the user as well: a
-            // box as wide and deep as the paddles closed, as tall as the goal, its centre
-            // below the grasp point (tool y points down).
-            let h = self.config.goal_height_m;
+            // From here the controller keeps what it holds clear of the user as well, as the
+            // keep-out monitor sees it: not the goal it meant to grasp but the envelope of
+            // every object the measured opening could hold (`Payload`). Kept clear as a box
+            // the goal's size, the held goal met the monitor's envelope short of the user's
+            // lap and the monitor stopped the delivery (generated seeds 15 and 21).
             if let Some(shapes) = self.keep_clear.as_mut() {
-                shapes.set_held(Some(HeldObject::cuboid(
-                    "held goal",
-                    [opening, h, opening],
-                    Isometry3::translation(0.0, GRASP_ABOVE_CENTRE_FRACTION * h, 0.0),
-                )));
+                let envelope = shapes.grip_region().and_then(|grip| {
+                    let worst = KeepOutConfig::default();
+                    Payload::new(
+                        grip,
+                        model.gripper.max_opening_m(),
+                        worst.payload_height_m,
+                        worst.payload_depth_m,
+                    )
+                    .at(opening)
+                });
+                shapes.set_held(envelope);
             }
             let tool = tool_pose(&model.arm, &obs.arm_q_rad);
             self.drawing_back = false;

@@ -41,6 +41,7 @@ impl TaskMachine {
         self.view_yaws.clear();
         self.region_grasp = false;
         self.region_settled = 0;
+        self.region_blind_since = None;
         self.pre_grasp = true;
         self.last_match_t = t_s;
         self.sift = SiftCadence::starting(t_s);

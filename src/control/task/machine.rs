@@ -10,7 +10,7 @@ use super::config::TaskConfig;
 use super::phase::{Phase, Transition};
 use super::sift_cadence::SiftCadence;
 use crate::backend::ir_model::IrSensorModel;
-use crate::backend::safety::KeepOutShapes;
+use crate::backend::safety::{KeepOutShapes, VolumeKind};
 use crate::backend::{Command, GripperCommand, Observation};
 use crate::control::distance::DistanceEstimator;
 use crate::control::heading_watch::HeadingWatch;
@@ -22,7 +22,7 @@ use crate::control::potential_field::Side;
 use crate::control::self_view::SelfView;
 use crate::control::stereo_obstacles::StereoObstacles;
 use crate::control::user_clearance::{clearance_rates, ACTIVATION_M, DELIVERY_ACTIVATION_M};
-use crate::control::user_damper::damp_toward_user;
+use crate::control::user_damper::damp_toward;
 use crate::kinematics::Twist;
 use crate::model::{CameraIntrinsics, RobotModel};
 use crate::vision::excluded::ExcludedRegions;
@@ -112,6 +112,8 @@ pub struct TaskMachine {
     pub(super) region_grasp: bool,
     /// Region-servo cycles in a row within its tolerances.
     pub(super) region_settled: u32,
+    /// Since when (s) the region servo's gripper IR has read nothing within its range.
+    pub(super) region_blind_since: Option<f64>,
     /// Since when (s) the distance estimate has been near the grasp distance while the cues
     /// disagree (the generalized method halts after `CUES_APART_S`).
     pub(super) cues_apart_since: Option<f64>,
@@ -210,6 +212,7 @@ impl TaskMachine {
             cues_apart_since: None,
             region_grasp: false,
             region_settled: 0,
+            region_blind_since: None,
             self_regions,
             keep_clear,
             cues: None,
@@ -313,8 +316,9 @@ impl TaskMachine {
             || (self.phase == Phase::Deliver && self.config.method == Method::Generalized);
         if damped {
             if let Some(shapes) = self.keep_clear.as_ref() {
-                command.arm_rates_rad_s = damp_toward_user(
+                command.arm_rates_rad_s = damp_toward(
                     shapes,
+                    &[VolumeKind::User, VolumeKind::Chair],
                     &obs.arm_q_rad,
                     obs.gripper_opening_m,
                     &command.arm_rates_rad_s,

@@ -20,6 +20,9 @@ const REGION_DEPTH_TOLERANCE_M: f64 = 0.01;
 const REGION_IMAGE_TOLERANCE: f64 = 0.03;
 /// ... for this many control cycles in a row.
 const REGION_SETTLED_CYCLES: u32 = 5;
+/// The region servo halts when the gripper IR has read nothing within its range this long (s),
+/// as the SIFT servo does without features (`NO_FEATURES_TIMEOUT_S`).
+const REGION_BLIND_S: f64 = 2.0;
 
 impl TaskMachine {
     /// The generalized method's grasp without SIFT: 2-D visual servoing on the CamShift
@@ -54,10 +57,22 @@ impl TaskMachine {
         };
         let volts = self.gripper_volts(obs);
         let Some(d) = self.distance.ir_distance_m(volts) else {
-            // Nothing in the IR's range: hold rather than move blind.
+            // Nothing in the IR's range: hold rather than move blind, and halt for a new
+            // selection if it stays so (held, the grasp waited out the trial: generated seed 9).
             self.region_settled = 0;
+            let since = *self.region_blind_since.get_or_insert(obs.t_s);
+            if obs.t_s - since > REGION_BLIND_S {
+                self.enter(
+                    obs.t_s,
+                    Phase::Halted(HaltReason::TargetLost(format!(
+                        "region grasp: the gripper IR read nothing within its range for {REGION_BLIND_S} s"
+                    ))),
+                );
+                return Command::stop();
+            }
             return hold;
         };
+        self.region_blind_since = None;
         let depth = self.config.grasp_depth_m;
         let v_target =
             centroid_row_for_grasp_height(&k, -cam.translation.y, self.config.goal_height_m, d);
