@@ -18,8 +18,8 @@ use wmra::vision::ibvs::{
 use wmra::vision::image::{mat_to_frame, rgb_to_mat};
 use wmra::vision::matcher::{apply_homography, cluster_inliers, passes_ratio_test};
 use wmra::vision::{
-    camera_twist_to_tool, match_goal, CamShiftTracker, GoalDatabase, IbvsController, LostReason,
-    PixelRect, TrackUpdate, VisionError,
+    camera_twist_to_tool, match_goal, match_goal_with, CamShiftTracker, GoalDatabase,
+    IbvsController, LostReason, MatchFilter, PixelRect, TrackUpdate, VisionError,
 };
 
 // ---------------------------------------------------------------- image helpers
@@ -727,4 +727,64 @@ fn matches_far_off_do_not_pull_the_cluster_anchor_off_the_object() {
     pts.extend([[262.0, 228.0]; 3]);
     pts.push([201.0, 144.0]);
     assert_eq!(cluster_inliers(&pts), (0..12).collect::<Vec<_>>());
+}
+
+/// A label whose texture is nine 16 x 16 px patches of `label()` on a plain ground, 100 px
+/// apart: a face seen from near, where SIFT's matches lie far apart.
+fn sparse_label() -> Mat {
+    let full = label();
+    let mut m = blank(320, 240, rgb(200.0, 190.0, 170.0));
+    for (i, j) in (0..3).flat_map(|i| (0..3).map(move |j| (i, j))) {
+        let (u, v) = (40 + 100 * i, 30 + 80 * j);
+        let patch = Mat::roi(&full, Rect::new(u, v, 16, 16)).unwrap();
+        let mut dst = Mat::roi_mut(&mut m, Rect::new(u, v, 16, 16)).unwrap();
+        patch.copy_to(&mut dst).unwrap();
+    }
+    m
+}
+
+/// Generated seed 5: at the grasp's start the goal's matches lay 20-100 px apart, the thesis's
+/// 20 px cluster kept 2-7 of them and the grasp fell back to the region servo; RANSAC over all
+/// of Lowe's ratio-test matches found the face.
+#[test]
+fn ransac_over_all_matches_finds_a_face_whose_matches_lie_far_apart() {
+    let mut db = GoalDatabase::new();
+    db.enroll("sparse", &frame(&sparse_label())).unwrap();
+    let goal = db.get("sparse").unwrap();
+    // The same face a little nearer: 1.1 x, shifted.
+    let mut scene = blank(320, 240, rgb(90.0, 90.0, 90.0));
+    let mut big = Mat::default();
+    imgproc::resize(
+        &sparse_label(),
+        &mut big,
+        Size::new(352, 264),
+        0.0,
+        0.0,
+        imgproc::INTER_LINEAR,
+    )
+    .unwrap();
+    let part = Mat::roi(&big, Rect::new(20, 14, 320, 240)).unwrap();
+    part.copy_to(&mut scene).unwrap();
+    let truth = |p: [f64; 2]| {
+        [
+            (p[0] + 0.5) * 1.1 - 0.5 - 20.0,
+            (p[1] + 0.5) * 1.1 - 0.5 - 14.0,
+        ]
+    };
+    let f = frame(&scene);
+    let thesis = match_goal_with(goal, &f, None, MatchFilter::Thesis);
+    let ransac = match_goal_with(goal, &f, None, MatchFilter::Ransac);
+    eprintln!("thesis {thesis:?}\nransac {ransac:?}");
+    let m = ransac.expect("RANSAC over all matches");
+    assert!(m.pairs.len() >= 6, "{} inliers", m.pairs.len());
+    let err = max_corner_error(&m.homography.expect("homography"), &truth);
+    assert!(err < 4.0, "corner error {err} px");
+    assert!(
+        thesis
+            .as_ref()
+            .map_or(true, |t| t.pairs.len() < m.pairs.len() / 2),
+        "the thesis's cluster kept {:?} of {} matches",
+        thesis.map(|t| t.pairs.len()),
+        m.pairs.len()
+    );
 }

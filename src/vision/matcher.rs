@@ -27,6 +27,26 @@ pub const CLUSTER_LINK_PX: f64 = 20.0;
 pub const RANSAC_REPROJ_THRESHOLD_PX: f64 = 3.0;
 /// Fewest matches accepted (a homography needs 4; IBVS needs at least 3, eq. 4.7).
 pub const MIN_MATCHES: usize = 4;
+/// [`MatchFilter::Ransac`]'s ratio test on the squared distances (Lowe 2004's `d0 < 0.8 d1`).
+pub const LOWE_SQ_DIST_RATIO_THR: f64 = 0.64;
+/// Fewest RANSAC inliers [`MatchFilter::Ransac`] accepts: four points fit any homography
+/// exactly, so four "inliers" say nothing; six leave two checks of the fit.
+pub const MIN_RANSAC_INLIERS: usize = 6;
+
+/// How the ratio-tested matches of a frame are filtered.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum MatchFilter {
+    /// The thesis (Appendix A): the ratio test at `d0 < 0.7 d1`, the cluster of matches linked
+    /// within [`CLUSTER_LINK_PX`], then the RANSAC homography's inliers.
+    #[default]
+    Thesis,
+    /// Lowe's ratio test (`d0 < 0.8 d1`) and the RANSAC homography over every match, with at
+    /// least [`MIN_RANSAC_INLIERS`] inliers (not in the thesis). The cluster's 20 px links
+    /// break up a face seen from near: where the grasp began, 0.3 m from the goal, 10-20 ratio
+    /// test matches spread over 100 px kept clusters of 2-7, and the grasp fell back to the
+    /// region servo though RANSAC found 6-12 inliers (generated seed 5).
+    Ransac,
+}
 
 /// A matched point pair `(goal image px, frame px)`, each in its own image's pixels.
 pub type MatchedPair = ([f64; 2], [f64; 2]);
@@ -136,12 +156,23 @@ pub fn match_goal(
     frame: &CameraFrame,
     search_region: Option<PixelRect>,
 ) -> Result<GoalMatch, VisionError> {
+    match_goal_with(goal, frame, search_region, MatchFilter::Thesis)
+}
+
+/// [`match_goal`] with the matches filtered by `filter`.
+pub fn match_goal_with(
+    goal: &GoalImage,
+    frame: &CameraFrame,
+    search_region: Option<PixelRect>,
+    filter: MatchFilter,
+) -> Result<GoalMatch, VisionError> {
     let (gray, scale) = work_gray(frame)?;
     let (frame_pts, frame_desc) = frame_features(&gray, scale, frame, search_region)?;
-    let none = |found| VisionError::NoFeatures {
-        found,
-        needed: MIN_MATCHES,
+    let needed = match filter {
+        MatchFilter::Thesis => MIN_MATCHES,
+        MatchFilter::Ransac => MIN_RANSAC_INLIERS,
     };
+    let none = |found| VisionError::NoFeatures { found, needed };
     let n_goal = goal.keypoint_count();
     let n_frame = frame_pts.len();
     if n_goal == 0 || n_frame < 2 || goal.descriptors.len() != n_goal * SIFT_DESCRIPTOR_LEN {
@@ -159,7 +190,12 @@ pub fn match_goal(
             continue;
         }
         let (m0, m1) = (pair.get(0)?, pair.get(1)?);
-        if !passes_ratio_test(f64::from(m0.distance), f64::from(m1.distance)) {
+        let (d0, d1) = (f64::from(m0.distance), f64::from(m1.distance));
+        let passes = match filter {
+            MatchFilter::Thesis => passes_ratio_test(d0, d1),
+            MatchFilter::Ransac => d0 * d0 < d1 * d1 * LOWE_SQ_DIST_RATIO_THR,
+        };
+        if !passes {
             continue;
         }
         let (Ok(q), Ok(t)) = (usize::try_from(m0.query_idx), usize::try_from(m0.train_idx)) else {
@@ -171,9 +207,12 @@ pub fn match_goal(
     }
     let (goal_w, frame_w) = one_match_per_frame_point(found);
     let ratio_test_matches = goal_w.len();
-    let kept = cluster_inliers(&frame_w);
+    let kept = match filter {
+        MatchFilter::Thesis => cluster_inliers(&frame_w),
+        MatchFilter::Ransac => (0..frame_w.len()).collect(),
+    };
     let cluster_matches = kept.len();
-    if cluster_matches < MIN_MATCHES {
+    if cluster_matches < needed {
         return Err(none(cluster_matches));
     }
     let goal_k: Vec<[f64; 2]> = kept.iter().map(|&i| goal_w[i]).collect();
@@ -190,6 +229,9 @@ pub fn match_goal(
         Some((normalized_homography(&h)?, mask))
     });
     let Some((h, mask)) = fitted else {
+        if filter == MatchFilter::Ransac {
+            return Err(none(0));
+        }
         return Ok(GoalMatch {
             pairs: to_pairs(&(0..kept.len()).collect::<Vec<_>>()),
             homography: None,
@@ -199,7 +241,7 @@ pub fn match_goal(
     };
     let inliers: Vec<usize> = (0..kept.len()).filter(|&i| mask[i]).collect();
     let pairs = to_pairs(&inliers);
-    if pairs.len() < MIN_MATCHES {
+    if pairs.len() < needed {
         return Err(none(pairs.len()));
     }
     Ok(GoalMatch {

@@ -26,7 +26,7 @@ pub use disparity::{
 pub use goal_db::{GoalDatabase, GoalImage};
 pub use ibvs::{camera_twist_to_tool, IbvsController, IbvsLimits, IbvsOutput};
 pub use image::PixelRect;
-pub use matcher::{match_goal, GoalMatch, MatchedPair};
+pub use matcher::{match_goal, match_goal_with, GoalMatch, MatchFilter, MatchedPair};
 
 /// Errors of the vision layer. All are recoverable: the caller halts the robot and re-prompts
 /// or retries on the next frame.

@@ -15,7 +15,7 @@ use crate::control::method::Method;
 use crate::kinematics::{tool_pose, Twist};
 use crate::model::{scaled_intrinsics, CameraIntrinsics, RobotModel};
 use crate::vision::homography_pose::goal_view_yaw;
-use crate::vision::{match_goal, IbvsOutput, PixelRect};
+use crate::vision::{match_goal_with, IbvsOutput, MatchFilter, PixelRect};
 
 /// Grasp phase: halt after this long without enough SIFT matches (s).
 const NO_FEATURES_TIMEOUT_S: f64 = 2.0;
@@ -71,7 +71,11 @@ impl TaskMachine {
         }
         let frame = obs.camera.as_ref().filter(|f| self.sift.take(f.t_s));
         if let Some(frame) = frame {
-            let found = match_goal(&self.config.goal, frame, self.last_match_region);
+            let filter = match self.config.method {
+                Method::Thesis => MatchFilter::Thesis,
+                Method::Generalized => MatchFilter::Ransac,
+            };
+            let found = match_goal_with(&self.config.goal, frame, self.last_match_region, filter);
             let pairs = found.as_ref().map_or(Vec::new(), |m| m.pairs.clone());
             self.sift_matches = Some((frame.t_s, pairs));
             match found {
