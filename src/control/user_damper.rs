@@ -1,10 +1,10 @@
 //! A velocity damper on the arm's clearance to the user and the chair's own body (not in the
 //! thesis; Faverjon and Tournassoud's inequality constraint, 1987): within
 //! [`DAMPER_ACTIVATION_M`] of the keep-out monitor's volumes (the user's lap, torso, head and
-//! shins; the chassis, seat, backrest and footrest; from the URDF), the commanded joint rates may close the
-//! nearest clearance `d` no faster than `XI_M_S * (d - d_s) / (d_i - d_s)`, so the arm slows to
-//! a stop at `d_s` = [`DAMPER_STOP_M`], outside the keep-out monitor's 5 cm. Only the part of the
-//! command that moves toward the user is removed; the null-space self-motion of
+//! shins; the chassis, seat, backrest and footrest; from the URDF), the commanded joint rates
+//! may close the nearest clearance `d` no faster than `XI_M_S * (d - d_s) / (d_i - d_s)`, so
+//! the arm slows to a stop at `d_s` = [`DAMPER_STOP_M`], outside the keep-out monitor's 5 cm.
+//! Only the part of the command that moves toward a volume is removed; the null-space self-motion of
 //! `user_clearance` cannot do this alone, since the task itself drove the elbow toward the lap
 //! (generated scenes: keep-out stops of arm_link_3 at the lap and shins during the approach).
 

@@ -29,7 +29,8 @@ impl TaskMachine {
             // keep-out monitor sees it: not the goal it meant to grasp but the envelope of
             // every object the measured opening could hold (`Payload`). Kept clear as a box
             // the goal's size, the held goal met the monitor's envelope short of the user's
-            // lap and the monitor stopped the delivery (generated seeds 15 and 21).
+            // lap and the monitor stopped the delivery (generated seed 21). The envelope is the
+            // default monitor's (`KeepOutConfig::default`).
             if let Some(shapes) = self.keep_clear.as_mut() {
                 let envelope = shapes.grip_region().and_then(|grip| {
                     let worst = KeepOutConfig::default();
