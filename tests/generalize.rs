@@ -242,13 +242,14 @@ fn a_held_object_is_kept_clear_of_the_user_as_the_keep_out_monitor_sees_it() {
     assert!(report.success, "{}: {}", report.scene, report.detail);
 }
 
-/// Generated tuning scene 9: the region grasp (the fallback without SIFT matches) held still
-/// while the gripper IR read nothing within its range, and held so from 77 s until the trial's
-/// 300 s limit. It now halts after 2 s, as the SIFT servo does without features, and the
-/// operator selects the goal again.
+/// The region grasp (the fallback without SIFT matches) held still while the gripper IR read
+/// nothing within its range: on generated tuning scene 9 from 77 s until the trial's 300 s
+/// limit. It now halts after 2 s, as the SIFT servo does without features, and the operator
+/// selects the goal again. Generated tuning scene 36's region grasp loses its IR reading 20 s
+/// in: the grasp halts, and the trial ends in a named cause, not the time limit.
 #[test]
 fn a_region_grasp_whose_ir_reads_nothing_halts_instead_of_waiting_out_the_trial() {
-    let report = generated_trial(9);
+    let report = generated_trial(36);
     assert_ne!(
         report.cause,
         Some(wmra::trial::report::FailureCause::Timeout),
