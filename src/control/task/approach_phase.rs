@@ -3,7 +3,7 @@
 
 use super::approach_state::{DistanceCues, FieldState};
 use super::machine::TaskMachine;
-use super::phase::{HaltReason, Phase};
+use super::phase::HaltReason;
 use crate::backend::{Command, GripperCommand, Observation};
 use crate::control::approach::{approach_step, ApproachInput};
 use crate::control::distance::distance_from_ellipse;
@@ -28,11 +28,7 @@ impl TaskMachine {
     pub(super) fn approach(&mut self, model: &RobotModel, obs: &Observation) -> Command {
         if let Some(frame) = &obs.camera {
             let Some(tracker) = self.tracker.as_mut() else {
-                self.enter(
-                    obs.t_s,
-                    Phase::Halted(HaltReason::TargetLost("no tracker".into())),
-                );
-                return Command::stop();
+                return self.halt(obs.t_s, HaltReason::TargetLost("no tracker".into()));
             };
             match tracker.update(frame) {
                 TrackUpdate::Tracked(track) => {
@@ -75,8 +71,7 @@ impl TaskMachine {
                         }
                         other => HaltReason::TargetLost(format!("{other:?}")),
                     };
-                    self.enter(obs.t_s, Phase::Halted(halt));
-                    return Command::stop();
+                    return self.halt(obs.t_s, halt);
                 }
             }
         }
@@ -152,8 +147,7 @@ impl TaskMachine {
                 // slipping odometry: the next selection lays it again. (The mapped obstacles
                 // stay: dropped, the chair drove its base into a support it had mapped.)
                 self.approach_yaw_rad = None;
-                self.enter(obs.t_s, Phase::Halted(HaltReason::HeadingDrift(drift)));
-                return Command::stop();
+                return self.halt(obs.t_s, HaltReason::HeadingDrift(drift));
             }
         }
         // The grasp takes over at the threshold distance with the goal centred, and, while the
@@ -177,20 +171,15 @@ impl TaskMachine {
                 obs.t_s
             };
             if obs.t_s - since > CUES_APART_S {
-                self.enter(
-                    obs.t_s,
-                    Phase::Halted(HaltReason::TargetLost(format!(
+                return self.halt(obs.t_s, HaltReason::TargetLost(format!(
                         "distance cues disagree near the goal for {CUES_APART_S} s (estimate {z:.2} m)"
-                    ))),
-                );
-                return Command::stop();
+                    )));
             }
         }
         self.hold_chair |= out.arm_finish;
         match out.steering {
             Steering::Blocked if !out.arm_finish => {
-                self.enter(obs.t_s, Phase::Halted(HaltReason::Blocked));
-                return Command::stop();
+                return self.halt(obs.t_s, HaltReason::Blocked);
             }
             Steering::Blocked => {}
             Steering::Heading { side, .. } => self.side = side,

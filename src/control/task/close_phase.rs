@@ -22,8 +22,7 @@ impl TaskMachine {
         self.last_opening_m = opening;
         if stopped && obs.t_s - self.phase_start_t > 0.3 {
             if opening < MISSED_GRASP_M {
-                self.enter(obs.t_s, Phase::Halted(HaltReason::MissedGrasp));
-                return Command::stop();
+                return self.halt(obs.t_s, HaltReason::MissedGrasp);
             }
             // From here the controller keeps what it holds clear of the user as well, as the
             // keep-out monitor sees it: not the goal it meant to grasp but the envelope of

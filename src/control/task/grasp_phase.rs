@@ -92,8 +92,7 @@ impl TaskMachine {
             }
         }
         if obs.t_s - self.last_match_t > NO_FEATURES_TIMEOUT_S {
-            self.enter(obs.t_s, Phase::Halted(HaltReason::NoFeatures));
-            return Command::stop();
+            return self.halt(obs.t_s, HaltReason::NoFeatures);
         }
         if matches!(self.phase, Phase::Close) {
             return self.close(model, obs);

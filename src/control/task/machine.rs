@@ -7,7 +7,7 @@ use nalgebra::{Isometry3, Vector3};
 
 use super::approach_state::{DistanceCues, FieldState};
 use super::config::TaskConfig;
-use super::phase::{Phase, Transition};
+use super::phase::{HaltReason, Phase, Transition};
 use super::sift_cadence::SiftCadence;
 use crate::backend::ir_model::IrSensorModel;
 use crate::backend::safety::{KeepOutShapes, VolumeKind};
@@ -250,6 +250,13 @@ impl TaskMachine {
             Phase::Grasp => self.region_grasp || self.sift.due(next_t_s),
             Phase::Close | Phase::Lift | Phase::Deliver | Phase::Done => false,
         }
+    }
+
+    /// Halts at `t_s` for `reason` (the operator must select again) and returns this cycle's
+    /// command: stop.
+    pub(super) fn halt(&mut self, t_s: f64, reason: HaltReason) -> Command {
+        self.enter(t_s, Phase::Halted(reason));
+        Command::stop()
     }
 
     pub(super) fn enter(&mut self, t_s: f64, to: Phase) {

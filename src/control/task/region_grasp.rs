@@ -36,11 +36,10 @@ impl TaskMachine {
             match tracker.update(frame) {
                 TrackUpdate::Tracked(track) => self.centroid_px = Some(track.centroid_px),
                 TrackUpdate::Lost(reason) => {
-                    self.enter(
+                    return self.halt(
                         obs.t_s,
-                        Phase::Halted(HaltReason::TargetLost(format!("region grasp: {reason:?}"))),
+                        HaltReason::TargetLost(format!("region grasp: {reason:?}")),
                     );
-                    return Command::stop();
                 }
             }
         }
@@ -62,13 +61,9 @@ impl TaskMachine {
             self.region_settled = 0;
             let since = *self.region_blind_since.get_or_insert(obs.t_s);
             if obs.t_s - since > REGION_BLIND_S {
-                self.enter(
-                    obs.t_s,
-                    Phase::Halted(HaltReason::TargetLost(format!(
+                return self.halt(obs.t_s, HaltReason::TargetLost(format!(
                         "region grasp: the gripper IR read nothing within its range for {REGION_BLIND_S} s"
-                    ))),
-                );
-                return Command::stop();
+                    )));
             }
             return hold;
         };
