@@ -34,11 +34,10 @@ pub const LOWE_SQ_DIST_RATIO_THR: f64 = 0.64;
 pub const MIN_RANSAC_INLIERS: usize = 6;
 
 /// How the ratio-tested matches of a frame are filtered.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum MatchFilter {
     /// The thesis (Appendix A): the ratio test at `d0 < 0.7 d1`, the cluster of matches linked
     /// within [`CLUSTER_LINK_PX`], then the RANSAC homography's inliers.
-    #[default]
     Thesis,
     /// Lowe's ratio test (`d0 < 0.8 d1`) and the RANSAC homography over every match, with at
     /// least [`MIN_RANSAC_INLIERS`] inliers (not in the thesis). The cluster's 20 px links
@@ -46,6 +45,33 @@ pub enum MatchFilter {
     /// test matches spread over 100 px kept clusters of 2-7, and the grasp fell back to the
     /// region servo though RANSAC found 6-12 inliers (generated seed 5).
     Ransac,
+}
+
+impl MatchFilter {
+    /// Whether a match whose nearest and second-nearest descriptor distances are `d0` and `d1`
+    /// passes this filter's ratio test.
+    fn passes_ratio(self, d0: f64, d1: f64) -> bool {
+        match self {
+            MatchFilter::Thesis => passes_ratio_test(d0, d1),
+            MatchFilter::Ransac => d0 * d0 < d1 * d1 * LOWE_SQ_DIST_RATIO_THR,
+        }
+    }
+
+    /// The fewest matches this filter accepts.
+    fn needed(self) -> usize {
+        match self {
+            MatchFilter::Thesis => MIN_MATCHES,
+            MatchFilter::Ransac => MIN_RANSAC_INLIERS,
+        }
+    }
+
+    /// The indices of the matched frame points `frame_pts` that go on to RANSAC.
+    fn kept(self, frame_pts: &[[f64; 2]]) -> Vec<usize> {
+        match self {
+            MatchFilter::Thesis => cluster_inliers(frame_pts),
+            MatchFilter::Ransac => (0..frame_pts.len()).collect(),
+        }
+    }
 }
 
 /// A matched point pair `(goal image px, frame px)`, each in its own image's pixels.
@@ -168,10 +194,7 @@ pub fn match_goal_with(
 ) -> Result<GoalMatch, VisionError> {
     let (gray, scale) = work_gray(frame)?;
     let (frame_pts, frame_desc) = frame_features(&gray, scale, frame, search_region)?;
-    let needed = match filter {
-        MatchFilter::Thesis => MIN_MATCHES,
-        MatchFilter::Ransac => MIN_RANSAC_INLIERS,
-    };
+    let needed = filter.needed();
     let none = |found| VisionError::NoFeatures { found, needed };
     let n_goal = goal.keypoint_count();
     let n_frame = frame_pts.len();
@@ -190,12 +213,7 @@ pub fn match_goal_with(
             continue;
         }
         let (m0, m1) = (pair.get(0)?, pair.get(1)?);
-        let (d0, d1) = (f64::from(m0.distance), f64::from(m1.distance));
-        let passes = match filter {
-            MatchFilter::Thesis => passes_ratio_test(d0, d1),
-            MatchFilter::Ransac => d0 * d0 < d1 * d1 * LOWE_SQ_DIST_RATIO_THR,
-        };
-        if !passes {
+        if !filter.passes_ratio(f64::from(m0.distance), f64::from(m1.distance)) {
             continue;
         }
         let (Ok(q), Ok(t)) = (usize::try_from(m0.query_idx), usize::try_from(m0.train_idx)) else {
@@ -207,10 +225,7 @@ pub fn match_goal_with(
     }
     let (goal_w, frame_w) = one_match_per_frame_point(found);
     let ratio_test_matches = goal_w.len();
-    let kept = match filter {
-        MatchFilter::Thesis => cluster_inliers(&frame_w),
-        MatchFilter::Ransac => (0..frame_w.len()).collect(),
-    };
+    let kept = filter.kept(&frame_w);
     let cluster_matches = kept.len();
     if cluster_matches < needed {
         return Err(none(cluster_matches));
