@@ -4,7 +4,7 @@ use super::clearance::Clearance;
 use super::distance::signed_distance;
 use super::payload::Payload;
 use super::sensor_watch::{SensorWatch, SensorWatchConfig};
-use super::shapes::{KeepOutShapes, VolumeKind};
+use super::shapes::{GripRegion, KeepOutShapes, VolumeKind};
 use super::{SafetySetupError, SafetyStop};
 use crate::backend::{Backend, BackendError, Command, GripperCommand, Observation};
 use crate::model::{RobotModel, ARM_DOF};
@@ -59,6 +59,17 @@ impl Default for KeepOutConfig {
 }
 
 impl KeepOutConfig {
+    /// The payload envelope this monitor assumes held in a gripper with `grip` that opens
+    /// `full_opening_m` (m): an object `payload_height_m` tall and `payload_depth_m` deep.
+    pub fn payload(&self, grip: GripRegion, full_opening_m: f64) -> Payload {
+        Payload::new(
+            grip,
+            full_opening_m,
+            self.payload_height_m,
+            self.payload_depth_m,
+        )
+    }
+
     fn validate(&self) -> Result<(), SafetySetupError> {
         let checks = [
             ("keep_out_margin_m", self.keep_out_margin_m, 1.0),
@@ -153,12 +164,7 @@ impl<B: Backend> KeepOut<B> {
                 urdf: model.urdf_path.display().to_string(),
                 problem: "the gripper paddles have no collision shapes".into(),
             })?;
-        let payload = Payload::new(
-            grip,
-            model.gripper.max_opening_m(),
-            config.payload_height_m,
-            config.payload_depth_m,
-        );
+        let payload = config.payload(grip, model.gripper.max_opening_m());
         let watch = SensorWatch::new(model, config.sensors, config.control_period_s);
         Ok(KeepOut {
             inner,

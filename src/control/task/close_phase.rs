@@ -5,7 +5,7 @@ use nalgebra::{Isometry3, Translation3, Vector3};
 use super::lift_phase::{horizontal_approach, LIFT_BACK_M, LIFT_M};
 use super::machine::TaskMachine;
 use super::phase::{HaltReason, Phase};
-use crate::backend::safety::{KeepOutConfig, Payload};
+use crate::backend::safety::KeepOutConfig;
 use crate::backend::{Command, GripperCommand, Observation};
 use crate::kinematics::tool_pose;
 use crate::model::RobotModel;
@@ -32,14 +32,9 @@ impl TaskMachine {
             // default monitor's (`KeepOutConfig::default`).
             if let Some(shapes) = self.keep_clear.as_mut() {
                 let envelope = shapes.grip_region().and_then(|grip| {
-                    let worst = KeepOutConfig::default();
-                    Payload::new(
-                        grip,
-                        model.gripper.max_opening_m(),
-                        worst.payload_height_m,
-                        worst.payload_depth_m,
-                    )
-                    .at(opening)
+                    KeepOutConfig::default()
+                        .payload(grip, model.gripper.max_opening_m())
+                        .at(opening)
                 });
                 shapes.set_held(envelope);
             }
